@@ -92,7 +92,7 @@ def test_detector_from_capture():
     assert det.min_snr_q8 == 25600  # 20 dB = power ratio 100, x256
     det = site.preset("paper").detector()
     assert det.refine == 3 and det.min_snr_q8 == int(256 * 10 ** 1.2 + 0.5)  # edge, 12 dB
-    assert det.edge_q8 == 128 and det.phase_min_snr_q8 == 256000  # 0.5, 30 dB
+    assert det.edge_q8 == 192 and det.phase_min_snr_q8 == 256000  # 0.75, 30 dB
 
 
 def test_load_errors(tmp_path):

@@ -1,5 +1,6 @@
 """usloc.track: carrier-phase tracking picks the right 40 kHz period where a lone frame's coarse
-estimate is too noisy to, follows a moving tag, corrects a wrong lock, and recovers from a jump.
+estimate is too noisy to, by the running mean of many, follows a moving tag, corrects a wrong
+lock, and recovers from a jump.
 The arrivals are synthesized here: a true onset per trigger, its phase exact modulo one period,
 a coarse estimate with Gaussian noise, as usloc.dsp delivers them."""
 import numpy as np
@@ -11,19 +12,16 @@ PER = 1600  # one period of 40 kHz at 250 kS/s, samples x 256
 OFF = 560  # the shape offset phase onset - coarse estimate, samples x 256 (2.19 samples)
 
 
-def run(truth_q8, coarse_noise_q8, seed=0, coarse_bias_q8=None):
+def run(truth_q8, coarse_noise_q8, seed=0, coarse_bias_q8=None, track_=None):
+    """The track's arrivals minus the truth, samples x 256 (0: the right period)."""
     rng = np.random.default_rng(seed)
-    trk = track.Track(PER, OFF)
+    trk = track_ or track.Track(PER, OFF)
     out = []
     for t, s in enumerate(truth_q8):
-        fine = int(s) % PER
         coarse = int(s) - OFF + int(rng.normal(0, coarse_noise_q8))
         if coarse_bias_q8 is not None:
             coarse += int(coarse_bias_q8[t])
-        e = trk.expect_q8()
-        index = track.pick_q8(fine, e if e >= 0 else coarse + OFF, PER)
-        trk.update(True, index, coarse)
-        out.append(index)
+        out.append(trk.step(True, int(s) % PER, coarse))
     return np.array(out) - np.asarray(truth_q8)
 
 
@@ -32,51 +30,75 @@ def test_static_low_snr_keeps_the_period():
     err = run(np.full(400, 300000), 4 * 256, seed=1)
     lone = np.abs(np.random.default_rng(1).normal(0, 4 * 256, 400)) > PER / 2
     assert lone.mean() > 0.3
-    assert np.count_nonzero(err[30:]) == 0  # locked: every arrival on its true period
+    assert np.count_nonzero(err[30:]) == 0  # every arrival on its true period
+
+
+def test_a_cold_start_picks_the_period_of_the_running_mean():
+    # what carrier smoothing promises: arrival n takes the period nearest the mean of the first
+    # n coarse estimates (the 1/n weighting up to `settle`), so a standing tag's slips die out
+    # as 1/sqrt(n). Reference: that mean in numpy, over 300 cold starts.
+    n = 16
+    same = slips = ideal = lone = 0
+    for seed in range(300):
+        noise = np.random.default_rng(seed).normal(0, 4 * 256, n).astype(int)
+        want = np.round(np.cumsum(noise) / np.arange(1, n + 1) / PER) * PER
+        err = run(np.full(n, 300000), 4 * 256, seed=seed)
+        same += np.count_nonzero(err == want)
+        slips += np.count_nonzero(err)
+        ideal += np.count_nonzero(want)
+        lone += np.count_nonzero(np.round(noise / PER))
+    # the same choice for most; the rest are acquisitions whose line through 5 estimates had a
+    # slope over twice its noise by chance, taken as motion (the price of locking on a moving tag)
+    print("same %d of %d, slips %d, ideal mean %d, lone frames %d" % (same, 300 * n, slips, ideal, lone))
+    assert same >= 0.93 * 300 * n
+    assert slips < 1.25 * ideal and ideal < 0.3 * lone
 
 
 def test_follows_a_moving_tag():
     # 1 m/s towards the beacon, a fix every 41 ms: 41 mm = 30 samples per trigger
-    truth = 3000000 - np.arange(300) * 30 * 256  # (indices stay positive: -1 means "no prediction")
+    truth = 3000000 - np.arange(300) * 30 * 256  # (indices stay positive: -1 means "no arrival")
     err = run(truth, 2 * 256, seed=2)
     assert np.count_nonzero(err[20:]) == 0
 
 
-def test_a_wrong_lock_is_voted_back():
-    # the first 5 coarse estimates read one period long: the lock takes the wrong period
+def test_a_wrong_lock_is_moved_back():
+    # the first 5 coarse estimates read one period long: the lock takes the wrong period, and
+    # the running mean of the later (right) ones moves it back once it passes half a period
     bias = np.where(np.arange(200) < 5, PER, 0)
-    err = run(np.full(200, 300000), 256, seed=3, coarse_bias_q8=bias)
-    assert err[6] == PER  # locked one period off
-    assert np.count_nonzero(err[60:]) == 0  # the coarse votes moved it back
+    err = run(np.full(200, 300000), 64, seed=3, coarse_bias_q8=bias)
+    assert err[5] == PER  # locked one period off
+    assert np.count_nonzero(err[11:]) == 0  # the mean of 11 is under half a period
 
 
 def test_a_jump_drops_the_lock_and_it_locks_again():
     truth = np.where(np.arange(200) < 100, 300000, 300000 + 10 * PER)
     err = run(truth, 256, seed=4)
-    assert np.count_nonzero(err[20:100]) == 0 and np.count_nonzero(err[130:]) == 0
+    assert np.count_nonzero(err[20:100]) == 0 and np.count_nonzero(err[120:]) == 0
+    # the two arrivals after the jump still follow the lock (one outlier must not move it)
+    assert np.all(err[100:102] == -10 * PER)
+
+
+def test_a_failed_arrival_gives_none_and_three_drop_the_lock():
+    trk = track.Track(PER, OFF)
+    run(np.full(10, 300000), 256, track_=trk)
+    assert trk.locked
+    assert trk.step(False, 0, 0) == -1 and trk.locked
+    trk.step(False, 0, 0)
+    trk.step(False, 0, 0)
+    assert not trk.locked and trk.count == 0 and trk.expect_q8() == -1
 
 
 def test_the_same_integers_on_micropython():
     rng = np.random.default_rng(5)
-    seq = [(int(v), int(v) - OFF + int(rng.normal(0, 900))) for v in 300000 + np.cumsum(rng.integers(-300, 300, 150))]
+    seq = [(int(v) % PER, int(v) - OFF + int(rng.normal(0, 900)))
+           for v in 300000 + np.cumsum(rng.integers(-300, 300, 150))]
     trk = track.Track(PER, OFF)
-    want = []
-    for s, c in seq:
-        e = trk.expect_q8()
-        i = track.pick_q8(s % PER, e if e >= 0 else c + OFF, PER)
-        trk.update(True, i, c)
-        want.append(i)
+    want = [trk.step(True, f, c) for f, c in seq]
     got = run_micropython("""
 from usloc import track
 trk = track.Track(%d, %d)
-out = []
-for s, c in %r:
-    e = trk.expect_q8()
-    i = track.pick_q8(s %% %d, e if e >= 0 else c + %d, %d)
-    trk.update(True, i, c)
-    out.append(i)
-print(out)
-""" % (PER, OFF, seq, PER, OFF, PER))
+print([trk.step(True, f, c) for f, c in %r])
+""" % (PER, OFF, seq))
     assert got.strip() == str(want)
 
 

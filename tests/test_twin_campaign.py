@@ -74,19 +74,21 @@ def test_usloc_pipeline_beats_the_paper_on_the_same_frames(camp):
 
 
 def test_phase_offset_fit_matters():
-    # the same campaign with the phase offset left at 0 slips periods (8.6 mm) under a beacon
+    # lone frames under a beacon with the phase offset half a period off its fit slip periods
+    # (8.6 mm): the coarse estimate then sits on the boundary between two
     site = preset("paper")
     world = campaign.World(site, seed=5)
     from usloc_desktop import pipelines
-    pl = pipelines.usloc()
+    pl = pipelines.usloc(track=False)
     caps = calibration.captures(world, site, distances_mm=(2720.0,), repeats=60)
     fitted = calibration.phase_offset(caps, pl)
     spread = {}
-    for po in (0.0, fitted):
+    wrong = fitted + 3.0
+    for po in (wrong, fitted):
         pl.phase_offset = po
         d = np.array([row[2] for row in calibration.series(caps, site, pl)])
         spread[po] = np.std(d)
-    assert spread[fitted] < 1.0 < spread[0.0]
+    assert spread[fitted] < 1.0 < spread[wrong]
 
 
 def test_survey_finds_the_beacons_as_mounted():

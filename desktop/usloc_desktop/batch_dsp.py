@@ -163,7 +163,7 @@ class Spectrum:
         return np.where(cnt > 0, s // np.maximum(cnt, 1), 0)
 
     def detect(self, step=1, refine="parabola", min_snr_db=12.0, phase_offset=0.0, lo=0, hi=-1,
-               edge_fraction=0.5, phase_min_snr_db=30.0):
+               edge_fraction=0.75, phase_min_snr_db=30.0):
         """Arrivals for every row; lo, hi: ints or per-row arrays (inclusive window starts)."""
         if refine not in dsp.REFINE:
             raise ValueError("refine: one of " + ", ".join(dsp.REFINE))

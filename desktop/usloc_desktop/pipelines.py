@@ -32,7 +32,7 @@ class Pipeline:
         self.phase_offset = phase_offset
         self.window, self.bin = 125, 20
         self.min_snr_db = min_snr_db
-        self.edge_fraction = 0.5
+        self.edge_fraction = 0.75
         self.phase_min_snr_db = 30.0
         if capture is not None:
             self.configure(capture)
@@ -82,21 +82,16 @@ class Pipeline:
                                phase_min_snr_db=self.phase_min_snr_db)
 
     def _tracked(self, a):
-        """The rows as one beacon's triggers in turn, with usloc.track.Track choosing the
-        period, as the tag does with Detector.detect(expect_q8=...): the phase at any SNR once
-        locked. a: arrivals with the phase of every frame (phase_min_snr_db 0)."""
+        """The rows as one beacon's triggers in turn, each arrival's period picked by one
+        usloc.track.Track as the tag's Tracks.detect does. a: arrivals with the phase of every
+        frame (phase_min_snr_db 0: Detector.detect(tracked=True))."""
         per = (a.window << 8) // a.bin
-        off = int(math.floor(self.phase_offset * 256 + 0.5))
-        trk = track.Track(per, off)
-        # while acquiring, what a lone frame gives: below the Detector's phase_min_snr_db
-        # coarse + offset, not the phase
-        weak = (a.snr2_q8 < min(int(256 * 10 ** (self.phase_min_snr_db / 10) + 0.5), 1 << 29)) & (a.fine_q8 >= 0)
-        idx = np.where(weak, a.coarse_q8 + off, a.index_q8)
+        trk = track.Track(per, int(math.floor(self.phase_offset * 256 + 0.5)))
+        idx = a.index_q8.copy()
         for r in range(len(idx)):
-            e = trk.expect_q8()
-            if e >= 0 and a.fine_q8[r] >= 0:
-                idx[r] = track.pick_q8(int(a.fine_q8[r]), e, per)
-            trk.update(bool(a.ok[r]), int(idx[r]), int(a.coarse_q8[r]))
+            i = trk.step(bool(a.ok[r]), int(a.fine_q8[r]), int(a.coarse_q8[r]))
+            if i >= 0:
+                idx[r] = i
         return idx
 
     def ranges(self, site, beacon_id, frames):

@@ -323,7 +323,7 @@ class Detector:
     min_snr_db: below it the arrival is "low_snr"."""
 
     def __init__(self, n=2700, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-                 phase_offset=0.0, edge_fraction=0.5, phase_min_snr_db=30.0):
+                 phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0):
         import array
 
         if not 0 < 2 * bin < window <= MAX_WINDOW or not window < n <= MAX_SAMPLES or step < 1:
@@ -355,11 +355,11 @@ class Detector:
         self._buf = array.array("i", [0, 0, 0])
         self.result = Arrival()
 
-    def detect(self, frame, lo=0, hi=-1, expect_q8=-1):
+    def detect(self, frame, lo=0, hi=-1, tracked=False):
         """Fill and return self.result for one frame; lo/hi gate the window starts searched
-        (inclusive; hi < 0 means the last one). expect_q8 >= 0 (phase modes): the arrival a
-        tracker predicts (samples x 256, usloc.track); the phase's period is then the one
-        nearest it, at any SNR, instead of the one nearest coarse + phase_offset."""
+        (inclusive; hi < 0 means the last one). tracked (phase modes): the frame of a beacon
+        whose period a usloc.track.Track picks, so the phase is measured at any SNR (fine_q8
+        is set whenever the edge is found), not only from phase_min_snr_db up."""
         r = self.result
         n = self.n
         nw = self.window
@@ -410,8 +410,8 @@ class Detector:
         if inner and (mode == 2 or mode == 4):
             # below phase_min_snr the coarse estimate is too noisy to pick the period; it
             # stands in, shifted by the same shape constant, so both estimate one quantity
-            if not no_edge and (expect_q8 >= 0 or r.snr2_q8 >= self.phase_min_snr_q8):
-                q8 = self._phase_onset_q8(frame, p, expect_q8 if expect_q8 >= 0 else q8 + self.phase_offset_q8)
+            if not no_edge and (tracked or r.snr2_q8 >= self.phase_min_snr_q8):
+                q8 = self._phase_onset_q8(frame, p, q8 + self.phase_offset_q8)
             else:
                 q8 += self.phase_offset_q8
         r.index_q8 = q8
@@ -425,7 +425,7 @@ class Detector:
 
     def _phase_onset_q8(self, frame, p, target_q8):
         # A burst sin(w (k - s)) gives the bin phase pi/2 + w s: s modulo one period P. Take the
-        # s = fine + k P nearest to the target (coarse + shape offset, or a tracker's prediction).
+        # s = fine + k P nearest to the target (coarse + shape offset).
         buf = self._buf
         _window(frame, p, self.window, self.cos_t, self.sin_t, buf)
         per = self.period_q8
@@ -443,7 +443,7 @@ _detectors = {}
 
 
 def arrival(frame, n=None, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-            phase_offset=0.0, edge_fraction=0.5, phase_min_snr_db=30.0, lo=0, hi=-1):
+            phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0, lo=0, hi=-1):
     """The arrival in one frame, as a new Arrival (a Detector per parameter set is kept)."""
     key = (len(frame) if n is None else n, window, bin, step, refine, min_snr_db, phase_offset,
            edge_fraction, phase_min_snr_db)

@@ -25,7 +25,7 @@ class SiteError(ValueError):
 
 CAPTURE_DEFAULTS = {"n_samples": 2700, "ts_us": ranging.TS_US, "t0_us": ranging.T0_US,
                     "window": 125, "bin": 20, "step": 1, "min_snr_db": 12.0,
-                    "refine": "edge", "phase_offset": 0.0, "edge_fraction": 0.5,
+                    "refine": "edge", "phase_offset": 0.0, "edge_fraction": 0.75,
                     "phase_min_snr_db": 30.0}
 _TOP = ("name", "network", "beacons", "plane_z_mm", "fix_height", "beam_half_angle_deg",
         "capture", "environment", "calibration", "grid")

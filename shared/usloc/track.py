@@ -2,23 +2,23 @@
 
 The phase of the 40 kHz bin gives an arrival modulo one period (6.25 samples, 8.6 mm at 20 C);
 a lone frame picks the period from its coarse estimate (the magnitude's edge), which at the beam
-edges (SNR 24-28 dB) is several samples off, so the period slips. A tag that ranges the same
-beacon again and again knows better: between triggers the range moves far less than half a
-period once the motion is predicted (a robot at 1 m/s, a fix every 41 ms: 41 mm, predicted from
-the smoothed velocity to a few mm). So: acquire a few arrivals the lone-frame way, lock, then
-let Detector.detect pick the period nearest the prediction
-(expect_q8); the lock is a straight line through the acquisition's coarse estimates, so a
-moving tag locks too. The coarse estimates keep voting while locked, and a lock on the wrong period is
-moved when their average sits over half a period away. The lock drops after lost_after arrivals
-in a row that fail or whose coarse estimate disagrees by more than two periods (the robot
-lifted, a new beacon).
+edges (SNR 24-28 dB) is 3-4 samples rms off, so a third of such frames slip a period. A tag that
+ranges the same beacon again and again knows better, as a GNSS receiver smooths its code with its
+carrier (the Hatch filter): between triggers the range moves far less than half a period once the
+motion is predicted (a robot at 1 m/s, a fix every 41 ms: 41 mm, predicted from the smoothed
+velocity to a few mm), so the phase arrivals form one continuous carrier track, and
+coarse - carrier is the same whole number of periods on every trigger, plus noise. Its running
+mean (1/n up to `settle` arrivals, then a 1/settle average) picks the period, 1/sqrt(n) steadier
+than one frame. Before the lock, the first `acquire` arrivals pick their period nearest a straight
+line through the coarse estimates so far (the tag may be moving: the line's slope is the velocity
+the carrier track starts with). The lock drops after lost_after arrivals in a row that fail or
+whose coarse estimate disagrees by more than two periods (the robot lifted, a new beacon).
 
-Integers throughout (samples x 256): board-safe, allocation-free per trigger but for the lock
-itself (once per acquisition: its sums can pass the 31-bit small ints).
+Integers throughout (samples x 256): board-safe and allocation-free.
 
     trk = Track(det.period_q8, det.phase_offset_q8)   # det: a usloc.dsp.Detector, phase mode
-    r = det.detect(frame, expect_q8=trk.expect_q8())
-    trk.update(r.ok, r.index_q8, r.coarse_q8)"""
+    r = det.detect(frame, tracked=True)               # the phase at any SNR
+    index_q8 = trk.step(r.ok, r.fine_q8, r.coarse_q8)  # -1: no arrival"""
 
 
 def pick_q8(fine_q8, target_q8, period_q8):
@@ -26,81 +26,124 @@ def pick_q8(fine_q8, target_q8, period_q8):
     return fine_q8 + ((target_q8 - fine_q8 + (period_q8 >> 1)) // period_q8) * period_q8
 
 
+def _slope(a, n):
+    """Least-squares slope of a[0..n-1] against their index, x1 (a's units per step)."""
+    num = 0
+    den = 0
+    for t in range(n):
+        u = 2 * t - (n - 1)  # twice the time from the middle
+        num += u * a[t]
+        den += u * u
+    return (2 * num) // den if den else 0
+
+
 class Track:
-    def __init__(self, period_q8, offset_q8, acquire=5, lost_after=3):
+    def __init__(self, period_q8, offset_q8, acquire=5, settle=16, lost_after=3):
         self.period_q8 = period_q8
         self.offset_q8 = offset_q8
         self.acquire = acquire
+        self.settle = settle
         self.lost_after = lost_after
-        self._acq = [0] * acquire
+        self._acq = [0] * acquire  # acquiring: each arrival's coarse + offset,
+        self._car = [0] * acquire  # and its phase onset, then its place on the carrier track
         self.reset()
 
     def reset(self):
         self.locked = False
-        self.count = 0  # arrivals gathered while acquiring (their coarse + offset in _acq)
+        self.count = 0  # acquiring: arrivals gathered; locked: the weight of amb_q8's mean
         self.last_q8 = 0
         self.vel_q8 = 0  # smoothed change per trigger
-        self.dev_q8 = 0  # smoothed (coarse + offset - tracked): a wrong period shows here
+        self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
         self.bad = 0  # consecutive failed or disagreeing arrivals
 
-    def _lock(self, index_q8):
-        # a straight line through the acquisition's coarse estimates (the tag may be moving):
-        # its value at the last one picks that arrival's period, its slope is the velocity. A
-        # slope within twice its own noise is taken as 0: a standing tag then locks on the
-        # plain mean, which is twice as steady as the line's end.
-        n = self.acquire
+    def _acquire(self):
+        # The arrivals so far as one carrier track: each phase onset on the period nearest the
+        # previous one moved by the coarse estimates' slope (the tag may be moving; a slope
+        # within twice its own noise is taken as 0, so a standing tag's track never drifts).
+        # Then the period nearest the mean of coarse - carrier over all of them: the same
+        # 1/n mean the locked track keeps. Returns the last arrival on that period.
+        n = self.count
         a = self._acq
-        mean = sum(a) // n
-        num = 0
-        den = 0
-        for t in range(n):
-            u = 2 * t - (n - 1)  # twice the time from the middle
-            num += u * a[t]
-            den += u * u
-        slope = (2 * num) // den if den else 0
-        ss = 0
-        for t in range(n):
-            r = a[t] - mean - (slope * (2 * t - (n - 1))) // 2
-            ss += r * r
-        # var(slope) = residual variance / sum (t - mean t)^2 = ss / (n - 2) * 4 / den
-        if n <= 2 or slope * slope * (n - 2) * den <= 16 * ss:
-            slope = 0
-        self.last_q8 = pick_q8(index_q8, mean + (slope * (n - 1)) // 2, self.period_q8)
-        self.vel_q8 = slope
-        self.dev_q8 = 0
-        self.locked = True
+        car = self._car
+        per = self.period_q8
+        s = _slope(a, n)
+        if n > 2:
+            mean = 0
+            for t in range(n):
+                mean += a[t]
+            mean //= n
+            ss = 0
+            for t in range(n):
+                r = a[t] - mean - (s * (2 * t - (n - 1))) // 2
+                ss += r * r
+            den = (n - 1) * n * (n + 1) // 3  # sum of (2t - (n - 1))^2
+            # var(slope) = ss / (n - 2) * 4 / den; the division first keeps small ints
+            if s * s <= 36 * (ss // ((n - 2) * den)):
+                s = 0
+        else:
+            s = 0
+        k = car[0]
+        tot = a[0] - k
+        for t in range(1, n):
+            k = pick_q8(car[t], k + s, per)
+            car[t] = k
+            tot += a[t] - k
+        amb = tot // n
+        move = ((amb + (per >> 1)) // per) * per
+        self.amb_q8 = amb - move
+        return k + move
 
     def expect_q8(self):
         """The predicted arrival for the next trigger (samples x 256), or -1 while acquiring."""
         return self.last_q8 + self.vel_q8 if self.locked else -1
 
-    def update(self, ok, index_q8, coarse_q8):
-        """Feed one arrival (its ok flag, index and coarse estimate, from Detector.detect)."""
+    def step(self, ok, fine_q8, coarse_q8):
+        """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
+        the phase onset modulo one period (fine_q8) and the coarse estimate. Returns the arrival
+        (samples x 256) with the period this track picks, or -1 for a failed one."""
         per = self.period_q8
-        d = coarse_q8 + self.offset_q8 - index_q8
-        if not ok or (self.locked and abs(d) > 2 * per):
-            self.bad += 1
-            if self.bad >= self.lost_after:
-                self.reset()
-            return
-        self.bad = 0
+        c = coarse_q8 + self.offset_q8  # the coarse estimate of the phase onset
+        if not ok:
+            self._miss()
+            return -1
         if not self.locked:
-            self._acq[self.count] = coarse_q8 + self.offset_q8
+            self.bad = 0
+            self._acq[self.count] = c
+            self._car[self.count] = fine_q8
             self.count += 1
+            idx = self._acquire()
             if self.count == self.acquire:
-                self._lock(index_q8)
-            return
-        self.vel_q8 += (index_q8 - self.last_q8 - self.vel_q8) >> 2
-        self.last_q8 = index_q8
-        # the coarse estimates keep voting: when their mean sits over half a period away, the
-        # lock took the wrong period; move it (a 1/8 average: ~8 arrivals to notice)
-        self.dev_q8 += (d - self.dev_q8) >> 3
-        if self.dev_q8 > per >> 1:
-            self.last_q8 += per
-            self.dev_q8 -= per
-        elif self.dev_q8 < -(per >> 1):
-            self.last_q8 -= per
-            self.dev_q8 += per
+                self.locked = True
+                self.last_q8 = idx
+                self.vel_q8 = _slope(self._car, self.count)  # from the phases: steady
+            return idx
+        idx = pick_q8(fine_q8, self.last_q8 + self.vel_q8, per)
+        d = c - idx
+        if abs(d - self.amb_q8) > 2 * per:
+            # an outlier (a 3-sigma coarse estimate at the beam edge, an echo) or a jump: the
+            # track's own pick until lost_after in a row say it has gone
+            self._miss()
+            return idx
+        self.bad = 0
+        self.vel_q8 += (idx - self.last_q8 - self.vel_q8) >> 2
+        if self.count < self.settle:
+            self.count += 1
+        self.amb_q8 += (d - self.amb_q8) // self.count
+        # the coarse estimates' mean sits over half a period away: the track is on the wrong
+        # period; move it, and this arrival with it
+        if self.amb_q8 > per >> 1:
+            idx += per
+            self.amb_q8 -= per
+        elif self.amb_q8 < -(per >> 1):
+            idx -= per
+            self.amb_q8 += per
+        self.last_q8 = idx
+        return idx
+
+    def _miss(self):
+        self.bad += 1
+        if self.bad >= self.lost_after:
+            self.reset()
 
 
 class Tracks:
@@ -115,15 +158,17 @@ class Tracks:
                        for _ in self.ids]
 
     def detect(self, beacon_id, frame):
-        """Detector.detect on one beacon's frame, its period from that beacon's track."""
+        """Detector.detect on one beacon's frame, its period chosen by that beacon's track."""
         t = None
         for j in range(len(self.ids)):
             if self.ids[j] == beacon_id:
                 t = self.tracks[j]
         if t is None:
             return self.det.detect(frame)
-        r = self.det.detect(frame, 0, -1, t.expect_q8())
-        t.update(r.code == 0, r.index_q8, r.coarse_q8)
+        r = self.det.detect(frame, 0, -1, True)
+        i = t.step(r.code == 0, r.fine_q8, r.coarse_q8)
+        if i >= 0:
+            r.index_q8 = i
         return r
 
     def keep_only(self, ids, n):
