@@ -51,8 +51,8 @@ class Track:
     def reset(self):
         self.locked = False
         self.count = 0  # acquiring: arrivals gathered; locked: the weight of amb_q8's mean
-        self.last_q8 = 0
-        self.vel_q8 = 0  # smoothed change per trigger
+        self.pos_q8 = 0  # smoothed arrival and its change per trigger (an alpha-beta filter:
+        self.vel_q8 = 0  # a jitter outlier must not throw the next prediction half a period off)
         self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
         self.bad = 0  # consecutive failed or disagreeing arrivals
 
@@ -95,7 +95,7 @@ class Track:
 
     def expect_q8(self):
         """The predicted arrival for the next trigger (samples x 256), or -1 while acquiring."""
-        return self.last_q8 + self.vel_q8 if self.locked else -1
+        return self.pos_q8 + self.vel_q8 if self.locked else -1
 
     def step(self, ok, fine_q8, coarse_q8):
         """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
@@ -105,6 +105,7 @@ class Track:
         c = coarse_q8 + self.offset_q8  # the coarse estimate of the phase onset
         if not ok:
             self._miss()
+            self.pos_q8 += self.vel_q8  # coast through the missing trigger
             return -1
         if not self.locked:
             self.bad = 0
@@ -114,18 +115,22 @@ class Track:
             idx = self._acquire()
             if self.count == self.acquire:
                 self.locked = True
-                self.last_q8 = idx
+                self.pos_q8 = idx
                 self.vel_q8 = _slope(self._car, self.count)  # from the phases: steady
             return idx
-        idx = pick_q8(fine_q8, self.last_q8 + self.vel_q8, per)
+        pred = self.pos_q8 + self.vel_q8
+        idx = pick_q8(fine_q8, pred, per)
         d = c - idx
         if abs(d - self.amb_q8) > 2 * per:
             # an outlier (a 3-sigma coarse estimate at the beam edge, an echo) or a jump: the
             # track's own pick until lost_after in a row say it has gone
             self._miss()
+            self.pos_q8 = pred
             return idx
         self.bad = 0
-        self.vel_q8 += (idx - self.last_q8 - self.vel_q8) >> 2
+        r = idx - pred
+        self.pos_q8 = pred + (r >> 1)
+        self.vel_q8 += r >> 2
         if self.count < self.settle:
             self.count += 1
         self.amb_q8 += (d - self.amb_q8) // self.count
@@ -133,11 +138,12 @@ class Track:
         # period; move it, and this arrival with it
         if self.amb_q8 > per >> 1:
             idx += per
+            self.pos_q8 += per
             self.amb_q8 -= per
         elif self.amb_q8 < -(per >> 1):
             idx -= per
+            self.pos_q8 -= per
             self.amb_q8 += per
-        self.last_q8 = idx
         return idx
 
     def _miss(self):
