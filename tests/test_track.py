@@ -70,6 +70,34 @@ def test_a_wrong_lock_is_moved_back():
     assert np.count_nonzero(err[11:]) == 0  # the mean of 11 is under half a period
 
 
+def test_a_jolt_is_a_carrier_slip_moved_back_in_two():
+    # the tag jolts 4 samples (5.5 mm) for good: the pick nearest the prediction lands a period
+    # short; the coarse estimates (0.25 sample noise) say so at once, that arrival is held out,
+    # and the second such one moves the track (the mean alone would take ~20)
+    truth = np.where(np.arange(120) < 60, 300000, 300000 + 4 * 256)
+    trk = track.Track(PER, OFF)
+    err = run(truth, 64, seed=6, track_=trk)
+    assert np.count_nonzero(err[:60]) == 0 and trk.settled
+    assert err[60] == -PER and np.count_nonzero(err[61:]) == 0
+
+
+def test_settled_only_when_the_period_is_sure():
+    # coarse std 4 samples: a lone frame slips ~45 % of the time, a cold start ~1.6 times in 60
+    # triggers; settled arrivals (the mean 3 standard errors inside its period) almost never
+    settled = slips = settled_slips = 0
+    for seed in range(300):
+        rng = np.random.default_rng(seed)
+        trk = track.Track(PER, OFF)
+        for t in range(60):
+            s = 300000 + int(rng.normal(0, 128))  # 0.5 sample of trigger jitter
+            i = trk.step(True, s % PER, s - OFF + int(rng.normal(0, 4 * 256)))
+            slips += i != s
+            settled += trk.settled
+            settled_slips += trk.settled and i != s
+    assert slips > 300 and settled > 0.5 * 300 * 60
+    assert settled_slips <= 2
+
+
 def test_a_jump_drops_the_lock_and_it_locks_again():
     truth = np.where(np.arange(200) < 100, 300000, 300000 + 10 * PER)
     err = run(truth, 256, seed=4)
@@ -109,11 +137,16 @@ def test_tracks_per_beacon():
     plain = track.Tracks(dsp.Detector(refine="edge"), [1, 2])
     assert plain.tracks == [None, None]
     assert plain.detect(1, frame).index_q8 == dsp.Detector(refine="edge").detect(frame).index_q8
+    assert plain.settled  # no period to be unsure of
     tr = track.Tracks(dsp.Detector(refine="edge_phase"), [1, 2])
     for _ in range(6):
         r = tr.detect(1, frame)
     assert tr.tracks[0].locked and not tr.tracks[1].locked
-    assert abs(r.index - 1200.3) < 0.25
+    assert abs(r.index - 1200.3) < 0.25 and tr.settled
+    tr.detect(2, frame)
+    assert not tr.settled  # beacon 2's first arrival: its period a guess
+    tr.detect(1, bytes(128 for _ in frame))  # no arrival in the frame
+    assert not tr.settled
     tr.keep_only([1, 9], 2)
     assert tr.tracks[0].locked
     tr.keep_only([2, 9], 2)  # beacon 1 left out of a fix: its track starts over

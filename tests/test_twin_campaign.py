@@ -73,6 +73,22 @@ def test_usloc_pipeline_beats_the_paper_on_the_same_frames(camp):
     assert -3.125 <= po <= 3.125 and abs(po) > 0.5  # fitted, and far from the ideal burst's 0
 
 
+def test_settled_fixes_are_free_of_period_slips(camp):
+    # usloc.track's settled flag, given without the truth: the fixes of settled ranges only have
+    # the trigger jitter's spread (0.69 mm), the cold starts' first triggers excluded; the paper
+    # pipeline has no track, so all its ok fixes count
+    valid = [p for p in camp["points"] if p["valid"]]
+    sure = np.array([p["usloc"]["settled"]["dist_std_mm"] for p in valid])
+    every = np.array([p["usloc"]["dist_std_mm"] for p in valid])
+    assert sure.max() < 1.0 < every.max()
+    frac = [p["usloc"]["settled"]["fix_frac"] for p in valid]
+    # no cold start is sure at once; at the beam edges (25 dB) it takes ~20 of these 40 triggers
+    assert 0.25 <= min(frac) and np.median(frac) >= 0.75 and max(frac) < 1.0
+    s = camp["summary"]["paper"]
+    assert s["settled"]["dist_std_mm_max"] == s["dist_std_mm_max"]
+    assert s["settled"]["fix_frac"] == pytest.approx(s["fix_ok_frac"])
+
+
 def test_phase_offset_fit_matters():
     # lone frames under a beacon with the phase offset half a period off its fit slip periods
     # (8.6 mm): the coarse estimate then sits on the boundary between two

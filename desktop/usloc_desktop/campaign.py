@@ -47,6 +47,17 @@ def _range_stats(d, ok, true_d):
     return mean, std, err
 
 
+def _point_stats(d, ok, xyz, good, truth, true_d):
+    """One point's figures: ranges over their ok arrivals, fixes over the good ones."""
+    dm, ds, de = _range_stats(d, ok, true_d)
+    xm, xs = _stats(xyz, good)
+    err = xyz[good] - truth
+    return {"dist_mean_mm": dm, "dist_std_mm": ds, "range_ok_frac": ok.mean(axis=0).tolist(),
+            "dist_err_mm": de, "xyz_mean_mm": xm, "xyz_std_mm": xs, "fix_ok_frac": float(good.mean()),
+            "rms_err_mm": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else None,
+            "rms_err_xy_mm": float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))) if len(err) else None}
+
+
 def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibrate=True,
         refine="edge_phase", reading="sample", world_params=None, progress=None, track=True,
         survey=False):
@@ -89,18 +100,16 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
             s = sites[pl.name]
             d = np.zeros((repeats, len(ids)))
             ok = np.zeros((repeats, len(ids)), dtype=bool)
+            sure = np.zeros((repeats, len(ids)), dtype=bool)
             for j, bid in enumerate(ids):
-                d[:, j], ok[:, j] = pl.ranges(s, bid, spectra[bid])
+                d[:, j], ok[:, j], sure[:, j] = pl.ranges(s, bid, spectra[bid])
             xyz, good = pl.locate(s, d, ok)
-            dm, ds, de = _range_stats(d, ok, true_d)
-            xm, xs = _stats(xyz, good)
-            err = xyz[good] - truth
-            row[pl.name] = {
-                "dist_mean_mm": dm, "dist_std_mm": ds, "range_ok_frac": ok.mean(axis=0).tolist(),
-                "dist_err_mm": de,
-                "xyz_mean_mm": xm, "xyz_std_mm": xs, "fix_ok_frac": float(good.mean()),
-                "rms_err_mm": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else None,
-                "rms_err_xy_mm": float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))) if len(err) else None}
+            row[pl.name] = _point_stats(d, ok, xyz, good, truth, true_d)
+            # the same over the fixes whose every range the track was sure of (usloc.track
+            # settled: the tag can tell a cold start's first triggers from the rest)
+            settled = good & sure.all(axis=1)
+            row[pl.name]["settled"] = dict(_point_stats(d, sure, xyz, settled, truth, true_d),
+                                           fix_frac=float(settled.mean()))
             if name == "C1":
                 cloud[pl.name] = xyz[good, :2].round(2).tolist()
         points.append(row)
@@ -126,22 +135,29 @@ def _world_summary(world):
 
 
 def summary(points, names):
-    """Headline figures over the valid points (covered by every beacon), per pipeline."""
-    out = {}
+    """Headline figures over the valid points (covered by every beacon), per pipeline; under
+    "settled", the same over the fixes of settled ranges only."""
     valid = [p for p in points if p["valid"]]
+    out = {}
     for n in names:
-        rows = [p[n] for p in valid if p[n]["xyz_std_mm"] is not None]
-        ds = np.array([v for p in valid for v in p[n]["dist_std_mm"] if v is not None])
-        xs = np.array([r["xyz_std_mm"] for r in rows]) if rows else np.zeros((0, 3))
-        errs = [r["rms_err_mm"] for r in rows]
-        out[n] = {"valid_points": len(valid),
-                  "dist_std_mm_min": float(ds.min()) if len(ds) else None,
-                  "dist_std_mm_max": float(ds.max()) if len(ds) else None,
-                  "dist_std_mm_median": float(np.median(ds)) if len(ds) else None,
-                  "x_std_mm_max": float(xs[:, 0].max()) if len(xs) else None,
-                  "y_std_mm_max": float(xs[:, 1].max()) if len(xs) else None,
-                  "z_std_mm_max": float(xs[:, 2].max()) if len(xs) else None,
-                  "x_std_mm_min": float(xs[:, 0].min()) if len(xs) else None,
-                  "rms_err_mm": float(np.sqrt(np.mean(np.square(errs)))) if errs else None,
-                  "fix_ok_frac": float(np.mean([p[n]["fix_ok_frac"] for p in valid])) if valid else None}
+        out[n] = _summary([p[n] for p in valid])
+        out[n]["settled"] = _summary([p[n]["settled"] for p in valid])
+        out[n]["settled"]["fix_frac"] = float(np.mean([p[n]["settled"]["fix_frac"] for p in valid])) if valid else None
     return out
+
+
+def _summary(stats):
+    rows = [r for r in stats if r["xyz_std_mm"] is not None]
+    ds = np.array([v for r in stats for v in r["dist_std_mm"] if v is not None])
+    xs = np.array([r["xyz_std_mm"] for r in rows]) if rows else np.zeros((0, 3))
+    errs = [r["rms_err_mm"] for r in rows]
+    return {"valid_points": len(stats),
+            "dist_std_mm_min": float(ds.min()) if len(ds) else None,
+            "dist_std_mm_max": float(ds.max()) if len(ds) else None,
+            "dist_std_mm_median": float(np.median(ds)) if len(ds) else None,
+            "x_std_mm_max": float(xs[:, 0].max()) if len(xs) else None,
+            "y_std_mm_max": float(xs[:, 1].max()) if len(xs) else None,
+            "z_std_mm_max": float(xs[:, 2].max()) if len(xs) else None,
+            "x_std_mm_min": float(xs[:, 0].min()) if len(xs) else None,
+            "rms_err_mm": float(np.sqrt(np.mean(np.square(errs)))) if errs else None,
+            "fix_ok_frac": float(np.mean([r["fix_ok_frac"] for r in stats])) if stats else None}

@@ -50,6 +50,11 @@ def run(args):
     for k in ("dist_std_mm_min", "dist_std_mm_max", "x_std_mm_min", "x_std_mm_max", "y_std_mm_max",
               "z_std_mm_max", "rms_err_mm", "fix_ok_frac"):
         print("%-28s %12s %12s" % (k, _fmt(s["paper"][k]), _fmt(s["usloc"][k])))
+    # the fixes whose every range the track was sure of (a cold start's first triggers are not)
+    su = s["usloc"]["settled"]
+    print("usloc, settled fixes only (%.0f %% of them): distance std max %s mm, x %s, y %s, "
+          "z %s, RMS %s" % (100 * su["fix_frac"], _fmt(su["dist_std_mm_max"]), _fmt(su["x_std_mm_max"]),
+                            _fmt(su["y_std_mm_max"]), _fmt(su["z_std_mm_max"]), _fmt(su["rms_err_mm"])))
     return 0
 
 

@@ -61,44 +61,47 @@ class Pipeline:
                     track=self.track, solve=self.method)
 
     def arrivals(self, spectrum):
-        """batch_dsp.Arrivals for a Spectrum of frames (made with this pipeline's window and bin)."""
+        """batch_dsp.Arrivals for a Spectrum of frames (made with this pipeline's window and bin),
+        with `settled` (ok, and the period sure: usloc.track; without a track, ok)."""
         if (spectrum.window, spectrum.bin) != (self.window, self.bin):
             raise ValueError("spectrum window/bin %d/%d, pipeline %d/%d"
                              % (spectrum.window, spectrum.bin, self.window, self.bin))
+        tracked = self.track and self.refine in ("phase", "edge_phase")
         if self.name == "paper":
-            coarse = spectrum.detect(step=PAPER_STEP, refine="none", min_snr_db=self.min_snr_db)
-            if self.reading == "literal":
-                return coarse
-            return spectrum.detect(step=1, refine="none", min_snr_db=self.min_snr_db,
-                                   lo=coarse.peak - PAPER_STEP, hi=coarse.peak + PAPER_STEP)
-        if self.track and self.refine in ("phase", "edge_phase"):
+            a = spectrum.detect(step=PAPER_STEP, refine="none", min_snr_db=self.min_snr_db)
+            if self.reading != "literal":
+                a = spectrum.detect(step=1, refine="none", min_snr_db=self.min_snr_db,
+                                    lo=a.peak - PAPER_STEP, hi=a.peak + PAPER_STEP)
+        else:
             a = spectrum.detect(step=1, refine=self.refine, min_snr_db=self.min_snr_db,
-                                phase_offset=self.phase_offset, phase_min_snr_db=0.0,
-                                edge_fraction=self.edge_fraction)
-            a.index_q8 = self._tracked(a)
-            return a
-        return spectrum.detect(step=1, refine=self.refine, min_snr_db=self.min_snr_db,
-                               phase_offset=self.phase_offset, edge_fraction=self.edge_fraction,
-                               phase_min_snr_db=self.phase_min_snr_db)
+                                phase_offset=self.phase_offset, edge_fraction=self.edge_fraction,
+                                phase_min_snr_db=0.0 if tracked else self.phase_min_snr_db)
+        if tracked and self.name != "paper":
+            a.index_q8, a.settled = self._tracked(a)
+        else:
+            a.settled = a.ok
+        return a
 
     def _tracked(self, a):
         """The rows as one beacon's triggers in turn, each arrival's period picked by one
-        usloc.track.Track as the tag's Tracks.detect does. a: arrivals with the phase of every
-        frame (phase_min_snr_db 0: Detector.detect(tracked=True))."""
+        usloc.track.Track as the tag's Tracks.detect does: (index_q8, settled) arrays.
+        a: arrivals with the phase of every frame (phase_min_snr_db 0: detect(tracked=True))."""
         per = (a.window << 8) // a.bin
         trk = track.Track(per, int(math.floor(self.phase_offset * 256 + 0.5)))
         idx = a.index_q8.copy()
+        settled = np.zeros(len(idx), dtype=bool)
         for r in range(len(idx)):
             i = trk.step(bool(a.ok[r]), int(a.fine_q8[r]), int(a.coarse_q8[r]))
             if i >= 0:
                 idx[r] = i
-        return idx
+                settled[r] = trk.settled
+        return idx, settled
 
     def ranges(self, site, beacon_id, frames):
-        """(distances_mm, ok) arrays for frames (M, n) of one beacon (or their Spectrum), by the
-        site's conversion."""
+        """(distances_mm, ok, settled) arrays for frames (M, n) of one beacon (or their
+        Spectrum), by the site's conversion; settled: ok, and the track sure of the period."""
         a = self.arrivals(frames if isinstance(frames, Spectrum) else self.spectrum(frames))
-        return np.asarray(site.distance_mm(beacon_id, a.index), dtype=float), a.ok
+        return np.asarray(site.distance_mm(beacon_id, a.index), dtype=float), a.ok, a.settled
 
     def locate(self, site, distances_mm, ok):
         """Fixes for rows of ranges (M, B) in the site's beacon order: (M, 3) xyz and ok (M,).

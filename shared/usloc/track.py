@@ -38,7 +38,7 @@ def _slope(a, n):
 
 
 class Track:
-    def __init__(self, period_q8, offset_q8, acquire=5, settle=16, lost_after=3):
+    def __init__(self, period_q8, offset_q8, acquire=5, settle=32, lost_after=3):
         self.period_q8 = period_q8
         self.offset_q8 = offset_q8
         self.acquire = acquire
@@ -54,12 +54,15 @@ class Track:
         self.pos_q8 = 0  # smoothed arrival and its change per trigger (an alpha-beta filter:
         self.vel_q8 = 0  # a jitter outlier must not throw the next prediction half a period off)
         self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
+        self.var_q8 = 0  # and the variance of its terms (samples x 256, squared)
         self.bad = 0  # consecutive failed or disagreeing arrivals
+        self.settled = False  # the last arrival step() returned is on a sure period: _judge()
+        self._slip = 0  # the period count of a held-out arrival (see step), 0: none
 
     def _acquire(self):
         # The arrivals so far as one carrier track: each phase onset on the period nearest the
         # previous one moved by the coarse estimates' slope (the tag may be moving; a slope
-        # within twice its own noise is taken as 0, so a standing tag's track never drifts).
+        # within three times its own noise is taken as 0, so a standing tag's track never drifts).
         # Then the period nearest the mean of coarse - carrier over all of them: the same
         # 1/n mean the locked track keeps. Returns the last arrival on that period.
         n = self.count
@@ -89,6 +92,11 @@ class Track:
             car[t] = k
             tot += a[t] - k
         amb = tot // n
+        ss = 0
+        for t in range(n):
+            r = a[t] - car[t] - amb
+            ss += r * r
+        self.var_q8 = ss // (n - 1) if n > 1 else 0
         move = ((amb + (per >> 1)) // per) * per
         self.amb_q8 = amb - move
         return k + move
@@ -117,23 +125,40 @@ class Track:
                 self.locked = True
                 self.pos_q8 = idx
                 self.vel_q8 = _slope(self._car, self.count)  # from the phases: steady
+            self._judge()
             return idx
         pred = self.pos_q8 + self.vel_q8
         idx = pick_q8(fine_q8, pred, per)
-        d = c - idx
-        if abs(d - self.amb_q8) > 2 * per:
+        e = c - idx - self.amb_q8  # this arrival's coarse estimate against the track's mean
+        if abs(e) > 2 * per:
             # an outlier (a 3-sigma coarse estimate at the beam edge, an echo) or a jump: the
             # track's own pick until lost_after in a row say it has gone
             self._miss()
             self.pos_q8 = pred
+            self.settled = False
             return idx
         self.bad = 0
+        # a whole period off, at 4 sigma of the spread so far (once that is known from settle/2
+        # arrivals): a carrier slip (the prediction was over half a period off: a jolt) or one
+        # bad coarse estimate. Held out; a second one in a row the same way is a slip, and the
+        # track moves at once (the mean alone would take ~settle / 2 arrivals).
+        k = (e + (per >> 1)) // per
+        if k and e * e > 16 * self.var_q8 and 2 * self.count >= self.settle:
+            if k != self._slip:
+                self._slip = k
+                self.pos_q8 = pred
+                self.settled = False
+                return idx
+            idx += k * per
+            e -= k * per
+        self._slip = 0
         r = idx - pred
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 2
         if self.count < self.settle:
             self.count += 1
-        self.amb_q8 += (d - self.amb_q8) // self.count
+        self.amb_q8 += e // self.count
+        self.var_q8 += (e * (e - e // self.count) - self.var_q8) // self.count
         # the coarse estimates' mean sits over half a period away: the track is on the wrong
         # period; move it, and this arrival with it
         if self.amb_q8 > per >> 1:
@@ -144,7 +169,16 @@ class Track:
             idx -= per
             self.pos_q8 -= per
             self.amb_q8 += per
+        self._judge()
         return idx
+
+    SURE_Z2 = 9
+
+    def _judge(self):
+        # settled: locked, and the mean's distance to the nearest period boundary (per/2) over
+        # SURE_Z2 ** 0.5 of its standard error sqrt(var / count)
+        m = (self.period_q8 >> 1) - abs(self.amb_q8)
+        self.settled = self.locked and m > 0 and m * m * self.count > self.SURE_Z2 * self.var_q8
 
     def _miss(self):
         self.bad += 1
@@ -154,7 +188,8 @@ class Track:
 
 class Tracks:
     """A Track per beacon for a tag that ranges several in turn, around a phase-mode Detector
-    (any other mode: detect() is the plain Detector.detect). Allocation-free per frame."""
+    (any other mode: detect() is the plain Detector.detect, always settled). Allocation-free
+    per frame."""
 
     def __init__(self, detector, ids):
         self.det = detector
@@ -162,6 +197,7 @@ class Tracks:
         phase = detector.refine in (2, 4)  # "phase", "edge_phase" in usloc.dsp.REFINE
         self.tracks = [Track(detector.period_q8, detector.phase_offset_q8) if phase else None
                        for _ in self.ids]
+        self.settled = False  # the last detect's arrival: ok and its period sure (Track.settled)
 
     def detect(self, beacon_id, frame):
         """Detector.detect on one beacon's frame, its period chosen by that beacon's track."""
@@ -170,11 +206,14 @@ class Tracks:
             if self.ids[j] == beacon_id:
                 t = self.tracks[j]
         if t is None:
-            return self.det.detect(frame)
+            r = self.det.detect(frame)
+            self.settled = r.code == 0  # no period to be unsure of
+            return r
         r = self.det.detect(frame, 0, -1, True)
         i = t.step(r.code == 0, r.fine_q8, r.coarse_q8)
         if i >= 0:
             r.index_q8 = i
+        self.settled = i >= 0 and t.settled
         return r
 
     def keep_only(self, ids, n):
