@@ -57,6 +57,21 @@ def test_frame_contract():
     assert again.frame(1, (300.0, 250.0, 2720.0)) == f  # seeded: same world, same frames
 
 
+def test_noise_is_white_gaussian_through_the_adc():
+    # no signal, 3 LSB of noise: what the 8-bit ADC records against numpy's own normal
+    # generator rounded the same way (the twin draws its noise by a quantile table)
+    w = World(preset("paper"), seed=9, noise_lsb=3.0, amplitude_lsb_1m=0.0)
+    x = w.frames(1, np.repeat([[300.0, 250.0, 2720.0]], 200, axis=0)).astype(float) - 128.0
+    ref = np.rint(3.0 * np.random.default_rng(9).standard_normal(x.shape))
+    for v in (x, ref):
+        z = (v - v.mean()) / v.std()
+        assert abs(v.mean()) < 0.02 and v.std() == pytest.approx(np.sqrt(9 + 1 / 12.0), rel=0.005)
+        assert abs(np.mean(z ** 4) - 3.0) < 0.03  # Gaussian kurtosis
+    # white: neighbouring samples and neighbouring frames uncorrelated
+    assert abs(np.mean(x[:, 1:] * x[:, :-1])) / x.var() < 0.01
+    assert abs(np.mean(x[1:] * x[:-1])) / x.var() < 0.01
+
+
 def test_delay_against_distance_is_one_over_c():
     w = world(rh=0.0, temp_c=20.0)
     d = np.array([1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0])

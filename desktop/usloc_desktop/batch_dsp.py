@@ -202,14 +202,8 @@ class Spectrum:
         elif mode in (3, 4):
             edge_q8 = int(edge_fraction * 256 + 0.5)
             level = (_isqrt(peak2) * edge_q8) >> 8
-            # the last window at or before the peak (and not before lo) below the level
-            below = (k <= p[:, None]) & (k >= lo[:, None]) & (mag2 < (level * level)[:, None])
-            i = last - np.argmax(below[:, ::-1], axis=1)
-            found = below.any(axis=1)
-            i = np.where(found, i, lo)
-            a = _isqrt(mag2[rows, i])
-            b = _isqrt(mag2[rows, np.clip(i + 1, 0, last)])
-            c = np.where(b <= a, i << 8, (i << 8) + ((level - a) << 8) // np.maximum(b - a, 1))
+            c = _edge_q8(mag2, p, lo, level)
+            found = c >= 0
             no_edge = inner & ~found
             q8 = np.where(inner & found, c + nw * (256 - edge_q8), q8)
         coarse_q8 = q8

@@ -8,11 +8,24 @@ bias; the 8-bit ADC rounds and clips. Sample k is taken at t0 + k * ts after the
 are rendered exactly: the closed-form response is evaluated at each sample's time.
 
 Default parameters: docs/twin.md, "Physics" and "Noise calibration"."""
+import functools
 import math
+from statistics import NormalDist
 
 import numpy as np
 
 from . import air, paths, transducer
+
+
+@functools.lru_cache(maxsize=1)
+def _normal_table():
+    """The standard normal's quantiles at the centres of 65536 equal-probability bins: indexed by
+    uniform 16-bit integers, Gaussian noise 5 times faster than Generator.standard_normal (the
+    noise is most of a frame's rendering time). Exact but for the tails beyond +-4.17 sigma
+    (p = 3e-5), which are cut to that; after the 8-bit ADC's rounding, no statistic the DSP
+    uses can tell (tests/test_twin_physics.py measures the noise's moments)."""
+    inv = NormalDist().inv_cdf
+    return np.array([inv((k + 0.5) / 65536.0) for k in range(65536)], dtype=np.float32)
 
 # The noise model, calibrated against the paper's distance repeatability (docs/twin.md).
 NOISE_LSB = 0.85
@@ -125,11 +138,10 @@ class World:
         emit = (p["latency_us"] + p["jitter_us"] * self.rng.standard_normal(m)) * 1e-6
         arrive = emit[:, None] + delay - p["t0_us"] * 1e-6  # seconds after sample 0
         span = self._span
-        # noise first, straight into the buffer; column n is a sink for samples off the frame
-        x = self.rng.standard_normal((m, n + 1), dtype=np.float32)
+        # noise first, straight into the buffer
+        x = _normal_table()[self.rng.integers(0, 65536, (m, n), dtype=np.uint16)]
         x *= p["noise_lsb"]
         x += p["dc_lsb"]
-        cols = np.arange(span)
         for j in range(amp.shape[1]):
             rows = np.nonzero((amp[:, j] != 0) & (arrive[:, j] < n * ts) & (arrive[:, j] > -span * ts))[0]
             if not len(rows):
@@ -139,13 +151,18 @@ class World:
             coef = amp[rows, j, None] * self.response.residues * np.exp(frac[:, None] * self.response.poles)
             r = np.real(coef @ self._z)
             r[:, self._burst_n:] -= r[:, :span - self._burst_n]  # the burst's switch-off
-            idx = first.astype(np.int64)[:, None] + cols
-            idx[(idx < 0) | (idx >= n)] = n
-            x[rows[:, None], idx] += r
+            # added in blocks of rows that start on the same sample (a point's repeats differ
+            # by the jitter only): contiguous columns, cut at the frame's ends
+            first = first.astype(np.int64)
+            for f in np.unique(first):
+                g = first == f
+                lo, hi = max(f, 0), min(f + span, n)
+                if lo < hi:
+                    x[rows[g], lo:hi] += r[g, lo - f:hi - f]
         top = (1 << p["adc_bits"]) - 1
         np.rint(x, out=x)
         np.clip(x, 0, top, out=x)
-        return x[:, :n].astype(np.uint8)
+        return x.astype(np.uint8)
 
     def frame(self, beacon_id, tag_xyz_mm):
         """One trigger's frame (bytes, n_samples long) for one tag position."""
