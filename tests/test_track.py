@@ -70,15 +70,18 @@ def test_a_wrong_lock_is_moved_back():
     assert np.count_nonzero(err[11:]) == 0  # the mean of 11 is under half a period
 
 
-def test_a_jolt_is_a_carrier_slip_moved_back_in_two():
-    # the tag jolts 4 samples (5.5 mm) for good: the pick nearest the prediction lands a period
-    # short; the coarse estimates (0.25 sample noise) say so at once, that arrival is held out,
-    # and the second such one moves the track (the mean alone would take ~20)
-    truth = np.where(np.arange(120) < 60, 300000, 300000 + 4 * 256)
-    trk = track.Track(PER, OFF)
-    err = run(truth, 64, seed=6, track_=trk)
-    assert np.count_nonzero(err[:60]) == 0 and trk.settled
-    assert err[60] == -PER and np.count_nonzero(err[61:]) == 0
+def test_a_jolt_is_caught_by_the_coarse_estimates():
+    # the tag jolts for good. 4 samples (5.5 mm): the pick nearest the prediction alone would
+    # land a period short, but the prediction is pulled towards the steady coarse estimates
+    # (0.25 sample noise here) and no arrival is wrong. 10 samples (14 mm): one is, a whole
+    # period off at 4 sigma, held out; the second such is a slip, and the track moves at once
+    # (the mean alone would take ~20 arrivals)
+    for jolt, wrong in ((4, 0), (10, 1)):
+        truth = np.where(np.arange(120) < 60, 300000, 300000 + jolt * 256)
+        trk = track.Track(PER, OFF)
+        err = run(truth, 64, seed=6, track_=trk)
+        assert np.count_nonzero(err[:60]) == 0 and trk.settled and trk.locked
+        assert np.all(err[60:60 + wrong] == -PER) and np.count_nonzero(err[60 + wrong:]) == 0
 
 
 def test_settled_only_when_the_period_is_sure():

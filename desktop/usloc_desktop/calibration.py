@@ -108,9 +108,11 @@ def fit(rows):
             "rms_mm": float(np.sqrt(np.mean(left ** 2))), "n": len(rows)}
 
 
-def survey(world, site, pipeline, repeats=10):
+def survey(world, site, pipeline, repeats=30):
     """The beacons as mounted, measured: the tag on the site's grid points (marked on the floor,
-    so known), each beacon ranged from every point its beam covers, and found by
+    so known), each beacon ranged `repeats` times from every point its beam covers (at the
+    beam edges a track takes ~20 triggers to settle its period: 10 left some surveys 7 mm
+    off, 30 within 0.6 mm, seeds 3-5), the median taken, and the beacon found by
     multilateration from those points (usloc.solve with the roles swapped: the points are the
     anchors, the beacon lies on their -z side). site must be range-calibrated already. Returns
     {beacon_id: (x, y, z) mm} for the beacons heard from 4 points or more."""
@@ -124,7 +126,8 @@ def survey(world, site, pipeline, repeats=10):
             a = pipeline.arrivals(pipeline.spectrum(world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))))
             if a.ok.sum() * 2 >= repeats:
                 used.append(p)
-                dist.append(float(np.mean(site.distance_mm(b.id, a.index[a.ok]))))
+                # the median: the track's first arrivals at the beam edge may be a period off
+                dist.append(float(np.median(site.distance_mm(b.id, a.index[a.ok]))))
         if len(used) >= 4:
             f = solve.locate(used, dist, side=-1)
             if f.ok:

@@ -55,6 +55,7 @@ class Track:
         self.vel_q8 = 0  # a jitter outlier must not throw the next prediction half a period off)
         self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
         self.var_q8 = 0  # and the variance of its terms (samples x 256, squared)
+        self.ivar_q8 = 0  # variance of the alpha-beta prediction's error (its innovations)
         self.bad = 0  # consecutive failed or disagreeing arrivals
         self.settled = False  # the last arrival step() returned is on a sure period: _judge()
         self._slip = 0  # the period count of a held-out arrival (see step), 0: none
@@ -125,10 +126,17 @@ class Track:
                 self.locked = True
                 self.pos_q8 = idx
                 self.vel_q8 = _slope(self._car, self.count)  # from the phases: steady
+                self.ivar_q8 = (per >> 3) * (per >> 3)  # the prediction's variance, to be learnt
             self._judge()
             return idx
         pred = self.pos_q8 + self.vel_q8
-        idx = pick_q8(fine_q8, pred, per)
+        # the period nearest the best guess of this arrival: the prediction, pulled towards
+        # what this frame's coarse estimate says by how sure each is (their variances, once
+        # 2 * acquire arrivals have measured them), so a prediction gone wrong at a turn is
+        # caught where the coarse estimate is steady
+        iv = self.ivar_q8
+        w = (iv << 8) // (iv + self.var_q8 + 1) if self.count >= 2 * self.acquire else 0
+        idx = pick_q8(fine_q8, pred + (((c - self.amb_q8 - pred) * w) >> 8), per)
         e = c - idx - self.amb_q8  # this arrival's coarse estimate against the track's mean
         if abs(e) > 2 * per:
             # an outlier (a 3-sigma coarse estimate at the beam edge, an echo) or a jump: the
@@ -152,7 +160,11 @@ class Track:
             idx += k * per
             e -= k * per
         self._slip = 0
-        r = idx - pred
+        # the innovation, clipped to a quarter period for the filter: a pick near half a period
+        # off (a jitter outlier, or the wrong period already) must neither pump the velocity
+        # into the next one's slip nor make the prediction look unsure
+        r = min(max(idx - pred, -(per >> 2)), per >> 2)
+        self.ivar_q8 += (r * r - self.ivar_q8) >> 4
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 2
         if self.count < self.settle:
