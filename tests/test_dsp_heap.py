@@ -65,3 +65,39 @@ print((gc.mem_alloc() - a) // 10, n, t.current)
     # three candidates: no triple search, no |det| (it was 6368 B a call on the x64 unix port);
     # left: the coverage test's floats (8 a beacon, 32 B each) and the candidates' list
     assert (int(n), current.strip()) == (3, "[1, 2, 3]") and int(used) <= 1024, used
+
+
+def test_tracked_detect_allocates_nothing_on_micropython(tmp_path):
+    # usloc.track on the board: acquisition, lock, the locked steps, a failed arrival, a
+    # jolted one (held out, then the slip), all without a byte of heap
+    path = tmp_path / "frames.bin"
+    frames = [burst(1000.3, amp=30, noise_lsb=3, seed=s) for s in range(3)] + [noise(std=4)] + \
+        [burst(1010.3, amp=30, noise_lsb=3, seed=s) for s in range(3)]
+    path.write_bytes(b"".join(bytes(f) for f in frames))
+    out = run_micropython("""
+import gc
+from usloc import dsp, track
+data = open(%r, "rb").read()
+frames = [data[i:i + 2700] for i in range(0, len(data), 2700)]
+det = dsp.Detector(refine="edge_phase", phase_offset=1.0)
+warm = track.Tracks(det, [1])
+for k in range(40):
+    warm.detect(1, frames[k %% 3])
+
+def measure(tr, seq):  # in a function: a module-level loop would grow the globals dict
+    gc.collect()
+    gc.disable()
+    a = gc.mem_alloc()
+    for k in seq:
+        tr.detect(1, frames[k])
+    b = gc.mem_alloc()
+    gc.enable()
+    return b - a
+
+tr = track.Tracks(det, [1, 2])
+used = measure(tr, [0, 1, 2] * 8 + [3] + [0, 1, 2] * 4 + [4, 5, 6] * 3)
+t = tr.tracks[0]
+print(used, t.locked, t.count, tr.settled)
+""" % str(path))
+    used, locked, count, settled = out.split()
+    assert int(used) == 0 and locked == "True" and int(count) > 20, out
