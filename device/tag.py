@@ -141,6 +141,7 @@ class Tag:
         self.ids = [0] * m
         self.values = [0.0] * m
         self.reasons = [None] * m
+        self.sure = [False] * m  # each range's period settled (usloc.track)
         self.tokens = [s.encode() for s in dsp.REASONS]
         self.fix_tokens = {}
         for s in solve.REASONS:
@@ -169,10 +170,14 @@ class Tag:
     def _emit(self, t_ms, fix, n):
         enc = self.enc
         reason = self.fix_tokens.get(fix.reason) or fix.reason.encode()
+        settled = fix.ok
+        for k in range(n):
+            if self.reasons[k] is None and not self.sure[k]:
+                settled = False
         if self.mode & 1:
             self.out.write(enc.text_view(enc.fix_sentence(
-                t_ms, self.seq, fix.ok, reason, fix.x, fix.y, fix.z, fix.residual_mm, n, self.ids,
-                self.values, self.reasons)))
+                t_ms, self.seq, fix.ok, reason, settled, fix.x, fix.y, fix.z, fix.residual_mm, n,
+                self.ids, self.values, self.reasons)))
         if self.mode & 2:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,
@@ -262,6 +267,7 @@ class Tag:
             self.reasons[k] = b"no_frame"
             return
         r = self.tracks.detect(self.ids[k], frame)
+        self.sure[k] = self.tracks.settled
         if r.code == 0:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
             self.reasons[k] = None

@@ -99,12 +99,14 @@ def reference(site, served, recs):
     for r in recs:
         beacons = []
         pts, dist = [], []
+        settled = True
         for b in r["beacons"]:
             _t, pkt, _emitter, _xyz, frame = served[i]
             i += 1
             assert radio.decode(pkt)[1] == b["id"]
             a = tracks.detect(b["id"], frame)
             if a.ok:
+                settled = settled and tracks.settled
                 d = site.distance_mm(b["id"], a.index)
                 pts.append(site.beacon(b["id"]).xyz())
                 dist.append(d)
@@ -113,7 +115,8 @@ def reference(site, served, recs):
                 beacons.append((b["id"], None, a.reason))
         ids = [b["id"] for b in r["beacons"]]
         tracks.keep_only(ids, len(ids))
-        out.append((solve.locate(pts, dist, "lsq", height), beacons))
+        fix = solve.locate(pts, dist, "lsq", height)
+        out.append((fix, beacons, settled and fix.ok))
     return out, i
 
 
@@ -137,14 +140,16 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
     assert parser.bad_checksum == 0 and board.dropped == 0
     ref, used = reference(site, server.served, fixes)
     assert used == 300  # 3 beacons a fix, every frame served was used by exactly one record
-    for r, (fix, beacons) in zip(fixes, ref):
-        assert r["valid"] == fix.ok and r["reason"] == fix.reason
+    for r, (fix, beacons, settled) in zip(fixes, ref):
+        assert r["valid"] == fix.ok and r["reason"] == fix.reason and r["settled"] == settled
         for got_b, (bid, d, reason) in zip(r["beacons"], beacons):
             assert got_b["id"] == bid and got_b["reason"] == reason
             if d is not None:
                 assert abs(got_b["distance_mm"] - d) <= 1e-6
         assert abs(r["x_mm"] - fix.x) <= 1e-6 and abs(r["y_mm"] - fix.y) <= 1e-6 and abs(r["z_mm"] - fix.z) <= 1e-6
     assert sum(r["valid"] for r in fixes) >= 95
+    # each track settles after its first arrivals (5 at >= 35 dB, ~20 at the beam edges)
+    assert not fixes[0]["settled"] and sum(r["settled"] for r in fixes) >= 70
     # against the world's truth: the robot's position at the fix's three triggers, averaged
     xy, z = [], []
     for k, r in enumerate(fixes):

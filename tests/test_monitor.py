@@ -28,7 +28,7 @@ def test_every_valid_record_is_recovered_from_a_noisy_line(tmp_path):
         noise = bytes(rng.randrange(256) for _ in range(rng.randrange(40)))
         false_starts += noise.count(b"$") + noise.count(b"\xff\x47")
         stream += noise
-        n = enc.fix_sentence(k, k, True, b"ok", rng.uniform(0, 2000), 1.0, 2720.0, 0.1, 3, [1, 2, 3],
+        n = enc.fix_sentence(k, k, True, b"ok", True, rng.uniform(0, 2000), 1.0, 2720.0, 0.1, 3, [1, 2, 3],
                              [3000.0, 3100.0, 3200.0], [None] * 3)
         stream += enc.text_view(n)
         sentence_bytes += n

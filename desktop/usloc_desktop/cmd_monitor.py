@@ -50,7 +50,8 @@ def run(args):
                               for b in rec["beacons"])
             print("fix %5d  t %9.3f s  x %8.1f  y %8.1f  z %8.1f mm  %-15s ranges %s" % (
                 rec["seq"], rec["t_ms"] / 1e3, rec["x_mm"], rec["y_mm"], rec["z_mm"],
-                "ok" if rec["valid"] else rec["reason"], ranges), flush=True)
+                ("ok" if rec["settled"] else "ok, settling") if rec["valid"] else rec["reason"], ranges),
+                flush=True)
         if rec["type"] == "notice":
             print("tag %s: %s" % (rec["level"], rec["message"]), file=sys.stderr)
 

@@ -12,7 +12,7 @@ import time
 
 from usloc import records
 
-CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "x_mm", "y_mm", "z_mm",
+CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "settled", "x_mm", "y_mm", "z_mm",
               "residual_mm", "beacons", "level", "message")
 
 

@@ -15,9 +15,9 @@ from array import array
 from ._mp import const
 
 # longest sentence: "$USLOC," 7 + t_ms 10 (uint32) + seq 5 + valid 1 + reason 14
-# ("no_convergence") + x, y, z 3 x 18 ("-1000000000.000000", clamped) + residual 15 + n 2
-# + 16 x (id 3 + distance 18) + 8 + 2 x 16 commas + "*hh\r\n" 5 = 489
-TEXT_MAX = const(489)
+# ("no_convergence") + settled 1 + x, y, z 3 x 18 ("-1000000000.000000", clamped) + residual 15
+# + n 2 + 16 x (id 3 + distance 18) + 9 + 2 x 16 commas + "*hh\r\n" 5 = 491
+TEXT_MAX = const(491)
 MAX_BEACONS = const(16)
 DECIMALS = const(6)        # mm with 6 decimals: the desktop checks the board to 1e-6 mm
 _SCALE = const(1000000)    # 10 ** DECIMALS
@@ -159,10 +159,11 @@ class Encoder:
     def binary_view(self, n):
         return self._bin_mv[:n]
 
-    def fix_sentence(self, t_ms, seq, valid, reason, x_mm, y_mm, z_mm, residual_mm, n, ids, values,
-                     reasons):
+    def fix_sentence(self, t_ms, seq, valid, reason, settled, x_mm, y_mm, z_mm, residual_mm, n, ids,
+                     values, reasons):
         """$USLOC sentence. For beacon k < n: ids[k], and values[k] (mm) if reasons[k] is None,
-        else the bytes token reasons[k] saying why that beacon gave no distance. `reason`: bytes."""
+        else the bytes token reasons[k] saying why that beacon gave no distance. `reason`: bytes;
+        settled: every range in the fix on a sure 40 kHz period (usloc.track)."""
         b = self.text
         p = _put_bytes(b, 0, b"$USLOC,")
         p = _put_uint(b, p, t_ms)
@@ -173,7 +174,9 @@ class Encoder:
         b[p + 2] = 44
         p = _put_bytes(b, p + 3, reason)
         b[p] = 44
-        p = _put_fixed(b, p + 1, x_mm, _SCALE)
+        b[p + 1] = 49 if settled else 48
+        b[p + 2] = 44
+        p = _put_fixed(b, p + 3, x_mm, _SCALE)
         b[p] = 44
         p = _put_fixed(b, p + 1, y_mm, _SCALE)
         b[p] = 44
@@ -246,23 +249,24 @@ class Encoder:
 
 def _parse_fix(fields):
     """Fields of a $USLOC sentence (after the talker) -> dict; ValueError if malformed."""
-    if len(fields) < 9:
+    if len(fields) < 10:
         raise ValueError("fields")
-    n = int(fields[8])
-    if n < 0 or len(fields) != 9 + 2 * n or fields[2] not in ("0", "1"):
+    n = int(fields[9])
+    if n < 0 or len(fields) != 10 + 2 * n or fields[2] not in ("0", "1") or fields[4] not in ("0", "1"):
         raise ValueError("fields")
     beacons = []
     for k in range(n):
-        token = fields[9 + 2 * k + 1]
+        token = fields[10 + 2 * k + 1]
         try:
-            beacons.append({"id": int(fields[9 + 2 * k]), "distance_mm": float(token), "reason": "ok"})
+            beacons.append({"id": int(fields[10 + 2 * k]), "distance_mm": float(token), "reason": "ok"})
         except ValueError:
             if not token or not token.replace("_", "").isalpha():
                 raise
-            beacons.append({"id": int(fields[9 + 2 * k]), "distance_mm": None, "reason": token})
+            beacons.append({"id": int(fields[10 + 2 * k]), "distance_mm": None, "reason": token})
     return {"type": "fix", "t_ms": int(fields[0]), "seq": int(fields[1]), "valid": fields[2] == "1",
-            "reason": fields[3], "x_mm": float(fields[4]), "y_mm": float(fields[5]),
-            "z_mm": float(fields[6]), "residual_mm": float(fields[7]), "beacons": beacons}
+            "reason": fields[3], "settled": fields[4] == "1", "x_mm": float(fields[5]),
+            "y_mm": float(fields[6]), "z_mm": float(fields[7]), "residual_mm": float(fields[8]),
+            "beacons": beacons}
 
 
 def decode_sentence(line):
