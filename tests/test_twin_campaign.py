@@ -89,6 +89,15 @@ def test_settled_fixes_are_free_of_period_slips(camp):
     assert s["settled"]["fix_frac"] == pytest.approx(s["fix_ok_frac"])
 
 
+def test_report_table_has_the_settled_column(camp):
+    from usloc_desktop import paper_figures
+    rows = dict((r[0], r[1:]) for r in paper_figures.table(camp))
+    assert rows["RMS 3-D error, valid points"][3] == "%.2f" % camp["summary"]["usloc"]["settled"]["rms_err_mm"]
+    lo, hi = (float(v) for v in rows["z std, valid points"][3].split("-"))
+    z = [p["usloc"]["settled"]["xyz_std_mm"][2] for p in camp["points"] if p["valid"]]
+    assert (lo, hi) == (round(min(z), 2), round(max(z), 2))
+
+
 def test_phase_offset_fit_matters():
     # lone frames under a beacon with the phase offset half a period off its fit slip periods
     # (8.6 mm): the coarse estimate then sits on the boundary between two

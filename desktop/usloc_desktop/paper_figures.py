@@ -40,12 +40,25 @@ def _fmt(v):
     return "%.2f" % v
 
 
+def _settled(camp):
+    """The campaign with usloc's figures over its settled fixes only (None: a campaign written
+    before the track had a settled flag)."""
+    if not all("settled" in p.get("usloc", {}) for p in camp["points"]):
+        return None
+    pts = [dict(p, usloc=p["usloc"]["settled"]) for p in camp["points"]]
+    return dict(camp, points=pts, summary=dict(camp["summary"], usloc=camp["summary"]["usloc"]["settled"]))
+
+
 def table(camp):
-    """[(label, paper, twin paper pipeline, twin usloc pipeline)] as strings (mm)."""
-    return [(lab, paper, _fmt(f(camp, "paper")), _fmt(f(camp, "usloc"))) for lab, paper, f in ROWS]
+    """[(label, paper, twin paper pipeline, twin usloc pipeline, usloc settled fixes)] as
+    strings (mm)."""
+    sure = _settled(camp)
+    return [(lab, paper, _fmt(f(camp, "paper")), _fmt(f(camp, "usloc")),
+             _fmt(f(sure, "usloc")) if sure else "-") for lab, paper, f in ROWS]
 
 
 def markdown(camp):
-    lines = ["| figure (mm) | paper | twin, paper pipeline | twin, usloc pipeline |", "|---|---|---|---|"]
-    lines += ["| %s | %s | %s | %s |" % r for r in table(camp)]
+    lines = ["| figure (mm) | paper | twin, paper pipeline | twin, usloc pipeline | usloc, settled fixes |",
+             "|---|---|---|---|---|"]
+    lines += ["| %s | %s | %s | %s | %s |" % r for r in table(camp)]
     return "\n".join(lines) + "\n"
