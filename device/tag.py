@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from usloc import coverage, dsp, radio, records, solve, track
+from usloc import coverage, dsp, radio, records, solve
 from usloc import site as sitemod
 
 SCAN_AFTER_INVALID = 2  # consecutive invalid fixes that count as a lost track
@@ -129,14 +129,13 @@ class Tag:
         self.enc = enc or records.Encoder(cfg["address"])
         self.mode = OUTPUTS[cfg["output"]]
         cap = site.capture
-        self.det = site.detector()
         self.bufs = (bytearray(cap["n_samples"]), bytearray(cap["n_samples"]))
         self.pkt = bytearray(radio.PAYLOAD_BYTES)
         self.pos = {}
         for b in site.beacons:
             self.pos[b.id] = b.xyz()
         self.all_ids = site.ids()
-        self.tracks = track.Tracks(self.det, self.all_ids)  # phase modes: period from each beacon's track
+        self.tracks = site.tracks()  # phase modes: each beacon's period from its own track
         m = records.MAX_BEACONS
         self.ids = [0] * m
         self.values = [0.0] * m

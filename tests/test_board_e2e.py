@@ -8,7 +8,7 @@ import time
 import pytest
 import serial
 
-from usloc import radio, records, solve, track
+from usloc import radio, records, solve
 from usloc import site as sitemod
 from usloc_desktop import deploy as deploy_mod
 from usloc_desktop.vboard import launch
@@ -92,7 +92,7 @@ def test_output_that_does_not_fit_the_port_is_counted_as_dropped(tmp_path):
 
 def reference(site, served, recs):
     """CPython usloc on the served frames, grouped fix by fix as the records say."""
-    tracks = track.Tracks(site.detector(), site.ids())  # as the tag: each beacon tracked
+    tracks = site.tracks()  # as the tag: each beacon tracked, with its own phase offset
     height = site.plane_z_mm if site.fix_height else None
     out = []
     i = 0

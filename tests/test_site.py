@@ -37,8 +37,13 @@ def test_cone_edge():
 def test_json_round_trip_and_distance():
     s = site.preset("paper")
     s.calibration["beacon_offset_mm"][2] = -3.5
+    s.calibration["beacon_phase_offset"][3] = 0.75
+    s.capture.update(refine="edge_phase", phase_offset=1.25)
     s2 = site.from_dict(json.loads(json.dumps(s.to_dict())))
     assert s2.to_dict() == s.to_dict()
+    # each beacon's phase offset: the capture's plus its own; its track gets it (x256)
+    assert (s2.phase_offset(1), s2.phase_offset(3)) == (1.25, 2.0)
+    assert [t.offset_q8 for t in s2.tracks().tracks] == [320, 320, 512]
     # paper eq. (1) at 20 C / 50 %: v = 344.02 m/s; index 1000 -> 344.02 * 6.944 mm, minus 3.5
     assert s2.distance_mm(2, 1000) == pytest.approx(344.02 * 6.944 - 3.5, abs=1e-9)
     assert s2.distance_mm(1, 1000) == pytest.approx(344.02 * 6.944, abs=1e-9)
@@ -66,6 +71,8 @@ BAD = [
     ({"calibration": {"beacon_offset_mm": {"02": 1.0}}}, "not a beacon id"),
     ({"environment": {"temp_c": 500}}, "environment.temp_c"),
     ({"calibration": {"beacon_offset_mm": {"9": 1.0}}}, "no beacon with id 9"),
+    ({"calibration": {"beacon_phase_offset": {"1": "x"}}}, "calibration.beacon_phase_offset.1"),
+    ({"calibration": {"beacon_phase_offset": [1.0]}}, "calibration.beacon_phase_offset: expected an object"),
     ({"fix_height": True}, "needs plane_z_mm"),
     ({"beam_half_angle_deg": True}, "beam_half_angle_deg"),
 ]

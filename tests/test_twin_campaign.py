@@ -98,6 +98,29 @@ def test_report_table_has_the_settled_column(camp):
     assert (lo, hi) == (round(min(z), 2), round(max(z), 2))
 
 
+def test_each_beacon_gets_its_own_phase_offset():
+    # beacon 1's emitter 0.5 kHz low moves its shape constant ~1.2 samples (of the quarter
+    # period one global offset tolerates): the calibration fits it, the site file keeps it, and
+    # the tag's track of that beacon uses it
+    import json
+    import math
+
+    from usloc import site as site_mod
+    from usloc_desktop import pipelines
+    site = preset("paper")
+    world = campaign.World(site, seed=5, beacon_f_tx_hz={1: 39.5e3})
+    pl = pipelines.usloc()
+    cal = calibration.calibrate(world, site, pl, repeats=20)
+    d = cal["beacon_phase_offset"]
+    assert d[1] - d[2] > 0.8 and abs(d[2] - d[3]) < 0.1
+    s = site_mod.from_dict(json.loads(json.dumps(calibration.apply(site, cal, pl).to_dict())))
+    want = [int(math.floor((pl.phase_offset + d[b]) * 256 + 0.5)) for b in (1, 2, 3)]
+    assert [t.offset_q8 for t in s.tracks().tracks] == want
+    # a range fit alone (usloc calibrate --csv) keeps them
+    again = calibration.apply(s, calibration.fit([(b, t, t + 1.0) for b in (1, 2, 3) for t in (1500.0, 3000.0)]))
+    assert again.calibration["beacon_phase_offset"] == s.calibration["beacon_phase_offset"]
+
+
 def test_phase_offset_fit_matters():
     # lone frames under a beacon with the phase offset half a period off its fit slip periods
     # (8.6 mm): the coarse estimate then sits on the boundary between two

@@ -143,6 +143,8 @@ BAD_NUMBERS = [
     (("campaign", "--mount-error-mm", "nan"), "--mount-error-mm"),
     (("campaign", "--temp-error-c", "inf"), "--temp-error-c"),
     (("campaign", "--repeats", "1"), "--repeats"),
+    (("campaign", "--transducer-spread-hz", "nan"), "--transducer-spread-hz"),
+    (("campaign", "--transducer-spread-hz", "-5"), "--transducer-spread-hz"),
     (("demo", "--duration", "nan"), "--duration"),
     (("demo", "--speed", "-0.1"), "--speed"),
     (("calibrate", "--site", "{ts3}", "--repeats", "2"), "capture.ts_us"),

@@ -7,7 +7,7 @@ import pytest
 from usloc.site import preset
 
 from usloc_desktop import air
-from usloc_desktop.world import World
+from usloc_desktop.world import World, WorldError
 
 TS = 4e-6
 W = 125
@@ -179,16 +179,30 @@ def test_beam_width_is_the_sites(half_angle):
 
 def test_ring_down_cut_below_1e4_of_steady_state():
     w = world()
-    resp = w.response
+    resp, span, _ = w._render(w.params["f_tx_hz"])
     # steady state: the gated-on sine long after the switch-on (the resonators' modes gone)
     steady = np.abs(resp.r(0.02 + np.arange(0.0, 25e-6, 0.05e-6))).max()
     assert steady == pytest.approx(1.0, rel=1e-6)  # tuned pair: unity gain
     # the world renders span samples from the first one at or after the arrival; all later
     # times are cut: the waveform there must be below 1e-4 of the steady state
-    cut = w._span * TS
+    cut = span * TS
     tail = np.abs(resp.pressure(cut + np.arange(0.0, 5e-3, 0.1e-6))).max()
     assert tail < 1e-4 * steady
     assert tail > 1e-5 * steady  # and the cut is not wastefully late (3.9e-5 here)
+
+
+def test_an_emitter_off_resonance_moves_the_phase_against_the_envelope():
+    # beacon 1's emitter 0.5 kHz low: its bursts' phase onset moves against their edge (what
+    # the phase modes' shape constant measures), by about 1.2 samples here; the others not
+    from usloc_desktop import calibration, pipelines
+    site = preset("paper")
+    w = World(site, seed=1, beacon_f_tx_hz={1: 39.5e3})
+    pl = pipelines.usloc(track=False)
+    caps = calibration.captures(w, site, repeats=20)
+    po = dict((b, calibration.phase_offset([c for c in caps if c[0] == b], pl)) for b in (1, 2, 3))
+    assert po[1] - po[2] > 0.8 and abs(po[2] - po[3]) < 0.1
+    with pytest.raises(WorldError, match="beacon_f_tx_hz"):
+        World(site, beacon_f_tx_hz={9: 40e3})
 
 
 def test_floor_echo_delay_and_level():

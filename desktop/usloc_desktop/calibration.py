@@ -42,7 +42,7 @@ def series(caps, site, pipeline):
     """Rows (beacon_id, true_mm, raw_mm) of the pipeline's arrivals in the captures."""
     rows = []
     for bid, true, spectrum in caps:
-        a = pipeline.arrivals(spectrum)
+        a = pipeline.arrivals(spectrum, bid)
         for idx in a.index[a.ok]:
             rows.append((bid, true, float(raw_mm(site, idx))))
     return rows
@@ -64,6 +64,24 @@ def phase_offset(caps, pipeline, min_snr_db=30.0):
     if len(ang) < 10:
         raise CalibrationError("too few captures above %g dB SNR to fit the phase offset" % min_snr_db)
     return float(per / (2 * np.pi) * np.arctan2(np.mean(np.sin(ang)), np.mean(np.cos(ang))))
+
+
+def beacon_phase_offsets(caps, pipeline, min_snr_db=30.0):
+    """{beacon id: its phase offset minus the pipeline's (samples, within half a period)}: real
+    transducer pairs differ in resonance, and 0.5 kHz moves the shape constant by ~1.2 samples,
+    most of the quarter period one global offset tolerates. Beacons with too few captures
+    above min_snr_db get none (0)."""
+    per = None
+    out = {}
+    for bid in sorted(set(c[0] for c in caps)):
+        own = [c for c in caps if c[0] == bid]
+        per = own[0][2].window / own[0][2].bin
+        try:
+            po = phase_offset(own, pipeline, min_snr_db)
+        except CalibrationError:
+            continue
+        out[bid] = float((po - pipeline.phase_offset + per / 2) % per - per / 2)
+    return out
 
 
 def read_csv(path):
@@ -123,7 +141,7 @@ def survey(world, site, pipeline, repeats=30):
         used = []
         dist = []
         for p in pts:
-            a = pipeline.arrivals(pipeline.spectrum(world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))))
+            a = pipeline.arrivals(pipeline.spectrum(world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))), b.id)
             if a.ok.sum() * 2 >= repeats:
                 used.append(p)
                 # the median: the track's first arrivals at the beam edge may be a period off
@@ -136,12 +154,15 @@ def survey(world, site, pipeline, repeats=30):
 
 
 def apply(site, cal, pipeline=None):
-    """A copy of the site with the calibration written in (and the surveyed beacon positions,
-    when cal has them), and the pipeline's refinement and phase offset in its capture
-    parameters when given."""
+    """A copy of the site with the calibration written in (the beacons' phase offsets and
+    surveyed positions when cal has them), and the pipeline's refinement and phase offset in
+    its capture parameters when given."""
     d = site.to_dict()
     d["calibration"] = {"scale": cal["scale"], "offset_mm": cal["offset_mm"],
-                        "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items())}
+                        "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items()),
+                        # a range fit alone (from a CSV) keeps the site's phase offsets
+                        "beacon_phase_offset": dict((str(k), v) for k, v in cal.get(
+                            "beacon_phase_offset", site.calibration["beacon_phase_offset"]).items())}
     for b in d["beacons"]:
         xyz = cal.get("beacons", {}).get(b["id"])
         if xyz is not None:
@@ -158,14 +179,18 @@ def apply(site, cal, pipeline=None):
 def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
     """The whole twin calibration of a pipeline: its phase offset (phase modes), then the range
     fit on the same captures, then (survey_beacons) the beacons' mounted positions from the
-    grid. Sets the pipeline's detector settings from the site's capture (Pipeline.configure)
-    and pipeline.phase_offset; returns the fit dict (+ "beacons" when surveyed)."""
+    grid. Sets the pipeline's detector settings from the site's capture (Pipeline.configure),
+    pipeline.phase_offset and pipeline.beacon_phase_offset; returns the fit dict (with both,
+    + "beacons" when surveyed)."""
     pipeline.configure(site.capture)
     caps = captures(world, site, repeats=repeats)
     if pipeline.refine in ("phase", "edge_phase"):
+        pipeline.beacon_phase_offset = {}
         pipeline.phase_offset = phase_offset(caps, pipeline)
+        pipeline.beacon_phase_offset = beacon_phase_offsets(caps, pipeline)
     cal = fit(series(caps, site, pipeline))
     cal["phase_offset"] = pipeline.phase_offset
+    cal["beacon_phase_offset"] = dict(pipeline.beacon_phase_offset)
     if survey_beacons:
         cal["beacons"] = survey(world, apply(site, cal, pipeline), pipeline)
     return cal

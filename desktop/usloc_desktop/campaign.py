@@ -10,7 +10,7 @@ from usloc import coverage
 
 from . import calibration, pipelines
 from .batch_dsp import Spectrum
-from .world import World
+from .world import DEFAULTS, World
 
 
 def perturbed_site(site, mount_error_mm, seed):
@@ -60,14 +60,21 @@ def _point_stats(d, ok, xyz, good, truth, true_d):
 
 def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibrate=True,
         refine="edge_phase", reading="sample", world_params=None, progress=None, track=True,
-        survey=False):
+        survey=False, transducer_spread_hz=0.0):
     """The campaign as a JSON-ready dict (schema: docs/twin.md). survey: the usloc pipeline also
     surveys the beacons from the grid (calibration.survey) after its range calibration; off by
     default, since with the beacons mounted where the site says it makes the fixes slightly
-    worse (the transducers' off-axis range biases move them a few mm)."""
+    worse (the transducers' off-axis range biases move them a few mm). transducer_spread_hz:
+    each beacon's emitter resonance drawn uniformly within +-this of f_tx_hz (real parts
+    differ; the calibration fits each beacon's phase offset)."""
     built = perturbed_site(site, mount_error_mm, seed) if mount_error_mm else site
     params = dict(world_params or {})
     params.setdefault("temp_c", site.temp_c + temp_error_c)
+    if transducer_spread_hz:
+        rng = np.random.default_rng(seed + 104729)
+        f0 = params.get("f_tx_hz", DEFAULTS["f_tx_hz"])
+        params.setdefault("beacon_f_tx_hz", dict(
+            (b.id, float(f0 + rng.uniform(-transducer_spread_hz, transducer_spread_hz))) for b in site.beacons))
     world = World(built, seed=seed, **params)
     # the detectors as the tag runs them with this site (window, bin, SNR thresholds, edge fraction)
     pipes = [pipelines.paper(reading=reading, capture=site.capture),
@@ -115,7 +122,8 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
         points.append(row)
     return {"site": site.name, "beacons": site.to_dict()["beacons"],
             "beacons_as_built": built.to_dict()["beacons"], "repeats": repeats, "seed": seed, "mount_error_mm": mount_error_mm,
-            "temp_error_c": temp_error_c, "world": _world_summary(world),
+            "temp_error_c": temp_error_c, "transducer_spread_hz": transducer_spread_hz,
+            "world": _world_summary(world),
             "pipelines": dict((pl.name, dict(pl.describe(), calibrated=bool(calibrate),
                                              surveyed=bool(calibrate and survey and pl.name == "usloc")))
                               for pl in pipes),
@@ -128,6 +136,7 @@ def _world_summary(world):
     keys = ("temp_c", "rh", "q_tx", "q_rx", "amplitude_lsb_1m", "noise_lsb", "jitter_us",
             "latency_us", "floor_z_mm")
     out = dict((k, p[k]) for k in keys)
+    out["beacon_f_tx_hz"] = dict((str(k), v) for k, v in (p["beacon_f_tx_hz"] or {}).items())
     out["sound_mps"] = world.sound_mps
     out["absorption_db_per_m"] = world.alpha_db_per_m
     out["frames_rendered"] = world.frames_rendered  # campaign + calibration + survey

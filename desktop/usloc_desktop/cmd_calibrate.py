@@ -51,6 +51,9 @@ def run(args):
     print("scale %.6f  offset %.2f mm  per beacon %s  fit rms %.2f mm  (%d measurements)%s" % (
         cal["scale"], cal["offset_mm"], dict((k, round(v, 2)) for k, v in cal["beacon_offset_mm"].items()),
         cal["rms_mm"], cal["n"], "  phase offset %.3f samples" % cal["phase_offset"] if "phase_offset" in cal else ""))
+    if cal.get("beacon_phase_offset"):
+        print("phase offset per beacon (added, samples) %s" % dict(
+            (k, round(v, 3)) for k, v in sorted(cal["beacon_phase_offset"].items())))
     for bid, xyz in sorted(cal.get("beacons", {}).items()):
         print("beacon %d surveyed at (%.1f, %.1f, %.1f) mm" % ((bid,) + tuple(xyz)))
     if args.out:

@@ -13,6 +13,8 @@ def add_arguments(p):
                    help="beacons built up to this far off their nominal positions (default 0)")
     p.add_argument("--temp-error-c", type=float, default=0.0,
                    help="true air temperature minus the site's assumed one (default 0)")
+    p.add_argument("--transducer-spread-hz", type=float, default=0.0,
+                   help="each beacon's emitter resonance drawn within +-this of 40 kHz (default 0: identical parts)")
     p.add_argument("--refine", default="edge_phase", choices=("none", "parabola", "phase", "edge", "edge_phase"),
                    help="usloc pipeline's sub-sample refinement (default edge_phase, its phase offset calibrated)")
     p.add_argument("--reading", default="sample", choices=("sample", "literal"),
@@ -35,12 +37,14 @@ def run(args):
     finite(args.repeats, "--repeats", 2, 100000)
     site = sites.resolve(args.site)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
+    finite(args.transducer_spread_hz, "--transducer-spread-hz", 0, 5000, "Hz")
     if not site.grid or site.plane_z_mm is None:
         raise UsageError("site %r needs a grid and plane_z_mm for a campaign" % site.name)
     res = campaign.run(site, args.repeats, args.seed, args.mount_error_mm, args.temp_error_c,
                        not args.no_calibrate, args.refine, args.reading,
                        progress=progress.bar(args.quiet, desc="campaign", unit="point"),
-                       track=not args.no_track, survey=args.survey)
+                       track=not args.no_track, survey=args.survey,
+                       transducer_spread_hz=args.transducer_spread_hz)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)

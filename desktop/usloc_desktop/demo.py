@@ -9,7 +9,6 @@ time; the solve is the pipeline's (usloc: least squares, as usloc.solve)."""
 import math
 
 import numpy as np
-from usloc import track
 
 BEACON_SLOT_S = 25.3e-3
 
@@ -30,7 +29,7 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
     stats (a dict, optional) counts "ranges" and "locked": the ranges taken with the beacon's
     track locked (its period from the prediction)."""
     ids = site.ids()
-    tracks = track.Tracks(site.detector(), ids)
+    tracks = site.tracks()
     stats = {} if stats is None else stats
     stats.update(ranges=0, locked=0)
     t = 0.0

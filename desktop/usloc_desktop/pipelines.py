@@ -30,6 +30,7 @@ class Pipeline:
         self.refine = refine
         self.reading = reading
         self.phase_offset = phase_offset
+        self.beacon_phase_offset = {}  # {beacon id: samples} added to phase_offset (calibration)
         self.window, self.bin = 125, 20
         self.min_snr_db = min_snr_db
         self.edge_fraction = 0.75
@@ -60,13 +61,15 @@ class Pipeline:
                     edge_fraction=self.edge_fraction, phase_min_snr_db=self.phase_min_snr_db,
                     track=self.track, solve=self.method)
 
-    def arrivals(self, spectrum):
-        """batch_dsp.Arrivals for a Spectrum of frames (made with this pipeline's window and bin),
-        with `settled` (ok, and the period sure: usloc.track; without a track, ok)."""
+    def arrivals(self, spectrum, beacon_id=None):
+        """batch_dsp.Arrivals for a Spectrum of frames (made with this pipeline's window and bin)
+        of one beacon, with `settled` (ok, and the period sure: usloc.track; without a track,
+        ok). The phase modes use that beacon's phase offset."""
         if (spectrum.window, spectrum.bin) != (self.window, self.bin):
             raise ValueError("spectrum window/bin %d/%d, pipeline %d/%d"
                              % (spectrum.window, spectrum.bin, self.window, self.bin))
         tracked = self.track and self.refine in ("phase", "edge_phase")
+        po = self.phase_offset + self.beacon_phase_offset.get(beacon_id, 0.0)
         if self.name == "paper":
             a = spectrum.detect(step=PAPER_STEP, refine="none", min_snr_db=self.min_snr_db)
             if self.reading != "literal":
@@ -74,20 +77,20 @@ class Pipeline:
                                     lo=a.peak - PAPER_STEP, hi=a.peak + PAPER_STEP)
         else:
             a = spectrum.detect(step=1, refine=self.refine, min_snr_db=self.min_snr_db,
-                                phase_offset=self.phase_offset, edge_fraction=self.edge_fraction,
+                                phase_offset=po, edge_fraction=self.edge_fraction,
                                 phase_min_snr_db=0.0 if tracked else self.phase_min_snr_db)
         if tracked and self.name != "paper":
-            a.index_q8, a.settled = self._tracked(a)
+            a.index_q8, a.settled = self._tracked(a, po)
         else:
             a.settled = a.ok
         return a
 
-    def _tracked(self, a):
+    def _tracked(self, a, phase_offset):
         """The rows as one beacon's triggers in turn, each arrival's period picked by one
         usloc.track.Track as the tag's Tracks.detect does: (index_q8, settled) arrays.
         a: arrivals with the phase of every frame (phase_min_snr_db 0: detect(tracked=True))."""
         per = (a.window << 8) // a.bin
-        trk = track.Track(per, int(math.floor(self.phase_offset * 256 + 0.5)))
+        trk = track.Track(per, int(math.floor(phase_offset * 256 + 0.5)))
         idx = a.index_q8.copy()
         settled = np.zeros(len(idx), dtype=bool)
         for r in range(len(idx)):
@@ -100,7 +103,7 @@ class Pipeline:
     def ranges(self, site, beacon_id, frames):
         """(distances_mm, ok, settled) arrays for frames (M, n) of one beacon (or their
         Spectrum), by the site's conversion; settled: ok, and the track sure of the period."""
-        a = self.arrivals(frames if isinstance(frames, Spectrum) else self.spectrum(frames))
+        a = self.arrivals(frames if isinstance(frames, Spectrum) else self.spectrum(frames), beacon_id)
         return np.asarray(site.distance_mm(beacon_id, a.index), dtype=float), a.ok, a.settled
 
     def locate(self, site, distances_mm, ok):

@@ -34,6 +34,7 @@ JITTER_US = 2.0
 DEFAULTS = {
     "temp_c": None, "rh": None, "p_kpa": air.P_REF_KPA,  # None: the site's environment
     "f_hz": 40e3, "periods": 20, "f_tx_hz": 40e3, "q_tx": 17.0, "f_rx_hz": 40e3, "q_rx": 15.0,
+    "beacon_f_tx_hz": None,  # {beacon id: Hz}: emitters off f_tx_hz (real parts spread ~0.5 kHz)
     "beam_half_angle_deg": None, "beam_level_db": -10.0,  # both transducers: -10 dB at the site's angle (35)
     "tx_back_db": -40.0, "rx_back_db": -30.0,  # rays from behind: ceiling mount, robot deck
     "amplitude_lsb_1m": 180.0,  # on-axis steady-state ADC amplitude at 1 m, no absorption
@@ -55,7 +56,10 @@ class World:
 
     beam_half_angle_deg: None takes the site's (35 deg if it has none).
     floor_z_mm: "auto" puts the floor tag_height_mm below the site's plane_z_mm; None: no floor.
-    boxes: paths.Box objects or (x0, y0, z0, x1, y1, z1) tuples in site mm (z down)."""
+    boxes: paths.Box objects or (x0, y0, z0, x1, y1, z1) tuples in site mm (z down).
+    beacon_f_tx_hz: {beacon id: emitter resonance, Hz} for the beacons whose emitter is not at
+    f_tx_hz: a real installation's parts differ, and the burst's phase against its envelope
+    (the phase modes' shape constant) moves with them."""
 
     def __init__(self, site, seed=0, **physics):
         unknown = set(physics) - set(DEFAULTS)
@@ -85,19 +89,33 @@ class World:
         self.sound_mps = float(air.speed_of_sound(p["temp_c"], p["rh"], p["p_kpa"]))
         self.alpha_db_per_m = float(air.absorption_db_per_m(p["f_hz"], p["temp_c"], p["rh"], p["p_kpa"])) \
             if p["absorption"] else 0.0
-        self.response = transducer.BurstResponse(p["f_hz"], p["periods"], p["f_tx_hz"], p["q_tx"],
-                                                 p["f_rx_hz"], p["q_rx"])
         self._ka = transducer.piston_ka(p["beam_half_angle_deg"], p["beam_level_db"])
-        ts = p["ts_us"] * 1e-6
-        burst = self.response.burst_s / ts
-        self._burst_n = int(round(burst))
-        if abs(burst - self._burst_n) > 1e-9:
-            raise WorldError("capture.ts_us: the burst (%g us) must be a whole number of samples (ts %g us)"
-                             % (self.response.burst_s * 1e6, p["ts_us"]))
-        # samples rendered per path: the burst plus its ring-down until it is below 1e-4 of the
-        # steady state (0.018 LSB at 1 m)
-        self._span = self._burst_n + int(math.ceil(self.response.ring_s(1e-4) / ts)) + 1
-        self._z = np.exp(np.outer(self.response.poles * ts, np.arange(self._span)))
+        f_tx = dict(p["beacon_f_tx_hz"] or {})
+        unknown = set(f_tx) - set(self.beacons)
+        if unknown:
+            raise WorldError("beacon_f_tx_hz: no beacon %s in the site" % ", ".join(map(str, sorted(unknown))))
+        self._renders = {}  # emitter resonance -> (BurstResponse, samples rendered, e^(p k ts))
+        self.response = self._render(p["f_tx_hz"])[0]
+        self._f_tx = dict((bid, float(f_tx.get(bid, p["f_tx_hz"]))) for bid in self.beacons)
+        for f in set(self._f_tx.values()):
+            self._render(f)
+
+    def _render(self, f_tx_hz):
+        """The burst response through an emitter at f_tx_hz, with what frames() needs of it."""
+        got = self._renders.get(f_tx_hz)
+        if got is None:
+            p = self.params
+            resp = transducer.BurstResponse(p["f_hz"], p["periods"], f_tx_hz, p["q_tx"], p["f_rx_hz"], p["q_rx"])
+            ts = p["ts_us"] * 1e-6
+            burst = resp.burst_s / ts
+            if abs(burst - round(burst)) > 1e-9:
+                raise WorldError("capture.ts_us: the burst (%g us) must be a whole number of samples (ts %g us)"
+                                 % (resp.burst_s * 1e6, p["ts_us"]))
+            # samples rendered per path: the burst plus its ring-down until it is below 1e-4 of
+            # the steady state (0.018 LSB at 1 m)
+            span = int(round(burst)) + int(math.ceil(resp.ring_s(1e-4) / ts)) + 1
+            got = self._renders[f_tx_hz] = (resp, span, np.exp(np.outer(resp.poles * ts, np.arange(span))))
+        return got
 
     def position(self, beacon_id):
         b = self.beacons.get(beacon_id)
@@ -137,7 +155,8 @@ class World:
         amp, delay = self.path_amplitudes(self.trace(beacon_id, tags))
         emit = (p["latency_us"] + p["jitter_us"] * self.rng.standard_normal(m)) * 1e-6
         arrive = emit[:, None] + delay - p["t0_us"] * 1e-6  # seconds after sample 0
-        span = self._span
+        resp, span, z = self._render(self._f_tx[beacon_id])
+        burst_n = int(round(resp.burst_s / ts))
         # noise first, straight into the buffer
         x = _normal_table()[self.rng.integers(0, 65536, (m, n), dtype=np.uint16)]
         x *= p["noise_lsb"]
@@ -148,9 +167,9 @@ class World:
                 continue
             first = np.ceil(arrive[rows, j] / ts)  # first sample at or after the arrival
             frac = first * ts - arrive[rows, j]  # its time since the arrival, in [0, ts)
-            coef = amp[rows, j, None] * self.response.residues * np.exp(frac[:, None] * self.response.poles)
-            r = np.real(coef @ self._z)
-            r[:, self._burst_n:] -= r[:, :span - self._burst_n]  # the burst's switch-off
+            coef = amp[rows, j, None] * resp.residues * np.exp(frac[:, None] * resp.poles)
+            r = np.real(coef @ z)
+            r[:, burst_n:] -= r[:, :span - burst_n]  # the burst's switch-off
             # added in blocks of rows that start on the same sample (a point's repeats differ
             # by the jitter only): contiguous columns, cut at the frame's ends
             first = first.astype(np.int64)

@@ -10,13 +10,15 @@ Schema (all lengths in mm, angles in degrees; see README "Site file"):
                "refine": one of usloc.dsp.REFINE, "phase_offset", "edge_fraction",
                "phase_min_snr_db"},
    "environment": {"temp_c", "rh"},
-   "calibration": {"scale", "offset_mm", "beacon_offset_mm": {"<id>": mm}},
+   "calibration": {"scale", "offset_mm", "beacon_offset_mm": {"<id>": mm},
+                   "beacon_phase_offset": {"<id>": samples}},   # added to capture.phase_offset
    "grid": [{"name": str, "x_mm": n, "y_mm": n}, ...]}
 Every field but "beacons" has a default (the paper's). Unknown fields are errors: a typo must not
 silently fall back to a default."""
 import json
+import math
 
-from . import dsp, ranging
+from . import dsp, ranging, track
 
 
 class SiteError(ValueError):
@@ -69,7 +71,7 @@ def _table(where, d, defaults):
 class Site:
     def __init__(self, beacons, name="site", network=0, plane_z_mm=None, fix_height=False,
                  beam_half_angle_deg=35.0, capture=None, temp_c=20.0, rh=50.0, scale=1.0,
-                 offset_mm=0.0, beacon_offset_mm=None, grid=None):
+                 offset_mm=0.0, beacon_offset_mm=None, grid=None, beacon_phase_offset=None):
         self.name = name
         self.network = network
         self.beacons = beacons
@@ -81,7 +83,8 @@ class Site:
         self.temp_c = temp_c
         self.rh = rh
         self.calibration = {"scale": scale, "offset_mm": offset_mm,
-                            "beacon_offset_mm": dict(beacon_offset_mm or {})}
+                            "beacon_offset_mm": dict(beacon_offset_mm or {}),
+                            "beacon_phase_offset": dict(beacon_phase_offset or {})}
         self.grid = grid or []
         self._by_id = {}
         for b in beacons:
@@ -109,6 +112,17 @@ class Site:
                             c["min_snr_db"], c["phase_offset"], c["edge_fraction"],
                             c["phase_min_snr_db"])
 
+    def phase_offset(self, beacon_id):
+        """The phase modes' shape constant for this beacon's transducer pair, samples: the
+        capture's, plus the beacon's own calibrated difference (parts differ in resonance)."""
+        return self.capture["phase_offset"] + self.calibration["beacon_phase_offset"].get(beacon_id, 0.0)
+
+    def tracks(self):
+        """usloc.track.Tracks of every beacon around a new detector of this site, each track
+        with its beacon's phase offset (make it once: it holds the buffers)."""
+        return track.Tracks(self.detector(), self.ids(),
+                            [int(math.floor(self.phase_offset(i) * 256 + 0.5)) for i in self.ids()])
+
     def distance_mm(self, beacon_id, index):
         """Range in mm to a beacon for an arrival at window start `index`: the site's speed of
         sound, capture timing and calibration (global scale/offset + the beacon's own offset)."""
@@ -125,7 +139,8 @@ class Site:
                 "beam_half_angle_deg": self.beam_half_angle_deg, "capture": dict(self.capture),
                 "environment": {"temp_c": self.temp_c, "rh": self.rh},
                 "calibration": {"scale": cal["scale"], "offset_mm": cal["offset_mm"],
-                                "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items())},
+                                "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items()),
+                                "beacon_phase_offset": dict((str(k), v) for k, v in cal["beacon_phase_offset"].items())},
                 "grid": [{"name": n, "x_mm": x, "y_mm": y} for n, x, y in self.grid]}
 
 
@@ -173,20 +188,9 @@ def from_dict(d):
         raise SiteError("capture.bin: must lie between 0 and window/2")
     env = _table("environment", d.get("environment", {}), {"temp_c": 20.0, "rh": 50.0})
     cal = _table("calibration", d.get("calibration", {}),
-                 {"scale": 1.0, "offset_mm": 0.0, "beacon_offset_mm": {}})
-    offs = {}
-    if not isinstance(cal["beacon_offset_mm"], dict):
-        raise SiteError("calibration.beacon_offset_mm: expected an object {\"<id>\": mm}")
-    for k, v in cal["beacon_offset_mm"].items():
-        try:
-            bid = int(k)
-        except ValueError:
-            bid = None
-        if bid is None or str(bid) != k:  # "02" or " 2" would alias beacon 2
-            raise SiteError("calibration.beacon_offset_mm: key %r is not a beacon id" % (k,))
-        if bid not in seen:
-            raise SiteError("calibration.beacon_offset_mm: no beacon with id %d" % bid)
-        offs[bid] = _number("calibration.beacon_offset_mm." + k, v, -1000.0, 1000.0)
+                 {"scale": 1.0, "offset_mm": 0.0, "beacon_offset_mm": {}, "beacon_phase_offset": {}})
+    offs = _per_beacon("calibration.beacon_offset_mm", cal["beacon_offset_mm"], seen, "mm")
+    phase = _per_beacon("calibration.beacon_phase_offset", cal["beacon_phase_offset"], seen, "samples")
     grid = []
     if not isinstance(d.get("grid", []), list):
         raise SiteError("grid: expected a list of points")
@@ -212,7 +216,25 @@ def from_dict(d):
                 cap, _number("environment.temp_c", env["temp_c"], -40.0, 80.0),
                 _number("environment.rh", env["rh"], 0.0, 100.0),
                 _number("calibration.scale", cal["scale"], 0.5, 2.0),
-                _number("calibration.offset_mm", cal["offset_mm"], -1000.0, 1000.0), offs, grid)
+                _number("calibration.offset_mm", cal["offset_mm"], -1000.0, 1000.0), offs, grid, phase)
+
+
+def _per_beacon(where, d, seen, unit):
+    """{beacon id: number} from a JSON object keyed by the ids as strings."""
+    if not isinstance(d, dict):
+        raise SiteError("%s: expected an object {\"<id>\": %s}" % (where, unit))
+    out = {}
+    for k, v in d.items():
+        try:
+            bid = int(k)
+        except ValueError:
+            bid = None
+        if bid is None or str(bid) != k:  # "02" or " 2" would alias beacon 2
+            raise SiteError("%s: key %r is not a beacon id" % (where, k))
+        if bid not in seen:
+            raise SiteError("%s: no beacon with id %d" % (where, bid))
+        out[bid] = _number(where + "." + k, v, -1000.0, 1000.0)
+    return out
 
 
 def load(path):

@@ -203,12 +203,13 @@ class Tracks:
     (any other mode: detect() is the plain Detector.detect, always settled). Allocation-free
     per frame."""
 
-    def __init__(self, detector, ids):
+    def __init__(self, detector, ids, offsets_q8=None):
         self.det = detector
         self.ids = list(ids)
         phase = detector.refine in (2, 4)  # "phase", "edge_phase" in usloc.dsp.REFINE
-        self.tracks = [Track(detector.period_q8, detector.phase_offset_q8) if phase else None
-                       for _ in self.ids]
+        # each beacon's phase offset (its transducer pair's own shape constant), else the detector's
+        offs = list(offsets_q8) if offsets_q8 is not None else [detector.phase_offset_q8] * len(self.ids)
+        self.tracks = [Track(detector.period_q8, offs[j]) if phase else None for j in range(len(self.ids))]
         self.settled = False  # the last detect's arrival: ok and its period sure (Track.settled)
 
     def detect(self, beacon_id, frame):
