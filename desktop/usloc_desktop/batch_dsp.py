@@ -40,6 +40,16 @@ def _twiddles(window, bin):
     return dsp.twiddles(window, bin)
 
 
+@functools.lru_cache(maxsize=8)
+def _tiled_twiddles(window, bin, n):
+    """The (cos, sin) tables repeated over n samples, int32 (the twiddle of sample m is m mod N)."""
+    reps = -(-n // window)
+    out = tuple(np.tile(np.array(tw, dtype=np.int32), reps)[:n] for tw in _twiddles(window, bin))
+    for a in out:
+        a.setflags(write=False)  # shared by every Spectrum
+    return out
+
+
 def _isqrt(v):
     s = np.floor(np.sqrt(v.astype(np.float64))).astype(np.int64)
     s -= (s * s > v)
@@ -131,13 +141,13 @@ class Spectrum:
         x = np.asarray(frames, dtype=np.int32)  # x * twiddle < 2^23: exact in int32
         m, n = x.shape
         self.n, self.window, self.bin = n, window, bin
-        c, s = _twiddles(window, bin)
-        reps = -(-n // window)
         parts = []
-        for tw in (c, s):
-            cum = np.zeros((m, n + 1), dtype=np.int64)
-            np.cumsum(x * np.tile(np.array(tw, dtype=np.int32), reps)[:n], axis=1, dtype=np.int64, out=cum[:, 1:])
-            parts.append(cum[:, window:] - cum[:, :-window])  # absolute phase, as usloc.dsp
+        for tw in _tiled_twiddles(window, bin, n):
+            # the running sums wrap around int32, but each window's difference is the exact sum
+            # modulo 2^32, and that sum is below 2^31 (as on the board): 3x less memory traffic
+            cum = np.zeros((m, n + 1), dtype=np.int32)
+            np.cumsum(x * tw, axis=1, dtype=np.int32, out=cum[:, 1:])
+            parts.append((cum[:, window:] - cum[:, :-window]).astype(np.int64))  # absolute phase, as usloc.dsp
         self.re, self.im = parts
         bound = (window * (x.max(axis=1) - x.min(axis=1)).astype(np.int64) * (dsp.W + 2)) >> 1
         shift = np.zeros(m, dtype=np.int64)
