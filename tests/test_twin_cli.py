@@ -50,10 +50,10 @@ def test_demo_prints_fixes_at_13_hz(capsys, tmp_path, monkeypatch):
     assert len(ok) >= 0.9 * len(rows)
     assert sorted(float(r[4]) for r in ok)[len(ok) // 2] < 40.0  # median xy error, mm
     # the tag's tracking across the drive: each beacon's track locks after its 5 acquiring
-    # arrivals and stays locked (3 beacons: 15 ranges unlocked)
-    m = re.search(r"refine edge_phase, (\d+) of (\d+) ranges with the beacon's track locked", err)
-    locked, ranges = int(m.group(1)), int(m.group(2))
-    assert ranges == 3 * len(rows) and locked >= ranges - 15 - 3
+    # arrivals and stays locked (3 beacons: 12 ranges before that), and settles
+    m = re.search(r"refine edge_phase, (\d+) of (\d+) ranges with the beacon's track locked, (\d+) settled", err)
+    locked, ranges, settled = int(m.group(1)), int(m.group(2)), int(m.group(3))
+    assert ranges == 3 * len(rows) and locked >= ranges - 12 - 3 and settled >= 0.8 * ranges
 
 
 def test_calibrate_from_csv(capsys, tmp_path):

@@ -26,22 +26,23 @@ def ellipse(site, speed_mm_s=300.0, margin=0.3):
 
 def fixes(world, site, pipeline, path, duration_s, stats=None):
     """Yields (t_s, truth (3,), fix (3,), ok) for each fix over duration_s of simulated time.
-    stats (a dict, optional) counts "ranges" and "locked": the ranges taken with the beacon's
-    track locked (its period from the prediction)."""
+    stats (a dict, optional) counts "ranges", "locked": the ranges after which the beacon's
+    track is locked (its period from the prediction), and "settled": those on a sure period."""
     ids = site.ids()
     tracks = site.tracks()
     stats = {} if stats is None else stats
-    stats.update(ranges=0, locked=0)
+    stats.update(ranges=0, locked=0, settled=0)
     t = 0.0
     while t < duration_s:
         d = np.zeros((1, len(ids)))
         ok = np.zeros((1, len(ids)), dtype=bool)
         for j, bid in enumerate(ids):
             tag = np.array(path(t + j * BEACON_SLOT_S))
-            trk = tracks.tracks[j]
-            stats["locked"] += bool(trk is not None and trk.locked)
-            stats["ranges"] += 1
             a = tracks.detect(bid, world.frame(bid, tag))
+            trk = tracks.tracks[j]
+            stats["ranges"] += 1
+            stats["locked"] += bool(trk is not None and trk.locked)
+            stats["settled"] += tracks.settled
             d[0, j], ok[0, j] = site.distance_mm(bid, a.index), a.ok
         t += len(ids) * BEACON_SLOT_S
         xyz, good = pipeline.locate(site, d, ok)
