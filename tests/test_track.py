@@ -61,6 +61,21 @@ def test_follows_a_moving_tag():
     assert np.count_nonzero(err[20:]) == 0
 
 
+def test_follows_a_circling_tag():
+    # the range of a tag circling near a beacon swings: 10 samples (14 mm) over 28 triggers, an
+    # acceleration of 0.5 sample/trigger^2 at the turns (a robot at 0.5 m/s on a 0.3 m circle
+    # sees up to ~0.4); coarse 1.5 samples rms (32 dB), 0.5 sample of trigger jitter
+    slips = 0
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        trk = track.Track(PER, OFF)
+        for t in range(300):
+            s = int(300000 + 10 * 256 * np.sin(2 * np.pi * t / 28)) + int(rng.normal(0, 128))
+            i = trk.step(True, s % PER, s - OFF + int(rng.normal(0, 1.5 * 256)))
+            slips += t >= 20 and i != s
+    assert slips < 0.01 * 10 * 280  # an alpha-beta with beta 1/4 lagged into slips: ~50 %
+
+
 def test_a_wrong_lock_is_moved_back():
     # the first 5 coarse estimates read one period long: the lock takes the wrong period, and
     # the running mean of the later (right) ones moves it back once it passes half a period

@@ -51,8 +51,11 @@ class Track:
     def reset(self):
         self.locked = False
         self.count = 0  # acquiring: arrivals gathered; locked: the weight of amb_q8's mean
-        self.pos_q8 = 0  # smoothed arrival and its change per trigger (an alpha-beta filter:
-        self.vel_q8 = 0  # a jitter outlier must not throw the next prediction half a period off)
+        self.pos_q8 = 0  # smoothed arrival and its change per trigger (an alpha-beta filter,
+        self.vel_q8 = 0  # 1/2 and 1/2: a jitter outlier must not throw the next prediction half
+        # a period off, nor may a robot circling at 0.5 m/s (1 sample/trigger^2) lag it by one:
+        # beta 1/4 lagged 2 samples there, and 1 % of the ranges slipped; an alpha-beta-gamma
+        # filter followed 1 m/s circles better but slipped more standing still (its noise)
         self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
         self.var_q8 = 0  # and the variance of its terms (samples x 256, squared)
         self.ivar_q8 = 0  # variance of the alpha-beta prediction's error (its innovations)
@@ -160,13 +163,13 @@ class Track:
             idx += k * per
             e -= k * per
         self._slip = 0
-        # the innovation, clipped to a quarter period for the filter: a pick near half a period
-        # off (a jitter outlier, or the wrong period already) must neither pump the velocity
-        # into the next one's slip nor make the prediction look unsure
-        r = min(max(idx - pred, -(per >> 2)), per >> 2)
+        # the innovation, clipped to half a period (the most a pick nearest the prediction
+        # gives): one moved a period by the coarse estimates must not throw the velocity. A
+        # quarter-period clip kept a robot circling at 1 sample/trigger^2 from being followed
+        r = min(max(idx - pred, -(per >> 1)), per >> 1)
         self.ivar_q8 += (r * r - self.ivar_q8) >> 4
         self.pos_q8 = pred + (r >> 1)
-        self.vel_q8 += r >> 2
+        self.vel_q8 += r >> 1
         if self.count < self.settle:
             self.count += 1
         self.amb_q8 += e // self.count
