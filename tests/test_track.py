@@ -131,7 +131,7 @@ def test_a_failed_arrival_gives_none_and_three_drop_the_lock():
     assert trk.step(False, 0, 0) == -1 and trk.locked
     trk.step(False, 0, 0)
     trk.step(False, 0, 0)
-    assert not trk.locked and trk.count == 0 and trk.expect_q8() == -1
+    assert not trk.locked and trk.count == 0 and not trk.settled
 
 
 def test_the_same_integers_on_micropython():

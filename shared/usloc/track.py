@@ -9,10 +9,13 @@ motion is predicted (a robot at 1 m/s, a fix every 41 ms: 41 mm, predicted from 
 velocity to a few mm), so the phase arrivals form one continuous carrier track, and
 coarse - carrier is the same whole number of periods on every trigger, plus noise. Its running
 mean (1/n up to `settle` arrivals, then a 1/settle average) picks the period, 1/sqrt(n) steadier
-than one frame. Before the lock, the first `acquire` arrivals pick their period nearest a straight
-line through the coarse estimates so far (the tag may be moving: the line's slope is the velocity
-the carrier track starts with). The lock drops after lost_after arrivals in a row that fail or
-whose coarse estimate disagrees by more than two periods (the robot lifted, a new beacon).
+than one frame, and its standard error says when that period is sure (`settled`). The first
+`acquire` arrivals are unwrapped along the coarse estimates' slope (the tag may be moving);
+then each phase takes the period nearest an alpha-beta prediction, pulled towards the frame's
+coarse estimate by their variances, and a slip of that carrier track (the coarse estimates a
+whole period away twice in a row) moves it at once. The lock drops after lost_after arrivals in
+a row that fail or whose coarse estimate disagrees by more than two periods (the robot lifted,
+a new beacon).
 
 Integers throughout (samples x 256): board-safe and allocation-free.
 
@@ -51,11 +54,8 @@ class Track:
     def reset(self):
         self.locked = False
         self.count = 0  # acquiring: arrivals gathered; locked: the weight of amb_q8's mean
-        self.pos_q8 = 0  # smoothed arrival and its change per trigger (an alpha-beta filter,
-        self.vel_q8 = 0  # 1/2 and 1/2: a jitter outlier must not throw the next prediction half
-        # a period off, nor may a robot circling at 0.5 m/s (1 sample/trigger^2) lag it by one:
-        # beta 1/4 lagged 2 samples there, and 1 % of the ranges slipped; an alpha-beta-gamma
-        # filter followed 1 m/s circles better but slipped more standing still (its noise)
+        self.pos_q8 = 0  # smoothed arrival and its change per trigger (the alpha-beta filter
+        self.vel_q8 = 0  # that predicts the next arrival: see step)
         self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
         self.var_q8 = 0  # and the variance of its terms (samples x 256, squared)
         self.ivar_q8 = 0  # variance of the alpha-beta prediction's error (its innovations)
@@ -104,10 +104,6 @@ class Track:
         move = ((amb + (per >> 1)) // per) * per
         self.amb_q8 = amb - move
         return k + move
-
-    def expect_q8(self):
-        """The predicted arrival for the next trigger (samples x 256), or -1 while acquiring."""
-        return self.pos_q8 + self.vel_q8 if self.locked else -1
 
     def step(self, ok, fine_q8, coarse_q8):
         """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
@@ -168,6 +164,9 @@ class Track:
         # quarter-period clip kept a robot circling at 1 sample/trigger^2 from being followed
         r = min(max(idx - pred, -(per >> 1)), per >> 1)
         self.ivar_q8 += (r * r - self.ivar_q8) >> 4
+        # gains 1/2, 1/2: a jitter outlier must not throw the next prediction half a period off,
+        # nor may a robot circling at 0.5 m/s lag it (beta 1/4 lagged its range's turns by 2
+        # samples; an alpha-beta-gamma filter slipped more standing still, by its noise)
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 1
         if self.count < self.settle:
