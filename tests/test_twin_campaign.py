@@ -81,12 +81,12 @@ def test_settled_fixes_are_free_of_period_slips(camp):
     sure = np.array([p["usloc"]["settled"]["dist_std_mm"] for p in valid])
     every = np.array([p["usloc"]["dist_std_mm"] for p in valid])
     assert sure.max() < 1.0 < every.max()
-    frac = [p["usloc"]["settled"]["fix_frac"] for p in valid]
+    frac = [p["usloc"]["settled"]["fix_ok_frac"] for p in valid]
     # no cold start is sure at once; at the beam edges (25 dB) it takes ~20 of these 40 triggers
     assert 0.25 <= min(frac) and np.median(frac) >= 0.75 and max(frac) < 1.0
     s = camp["summary"]["paper"]
     assert s["settled"]["dist_std_mm_max"] == s["dist_std_mm_max"]
-    assert s["settled"]["fix_frac"] == pytest.approx(s["fix_ok_frac"])
+    assert s["settled"]["fix_ok_frac"] == pytest.approx(s["fix_ok_frac"])
 
 
 def test_report_table_has_the_settled_column(camp):

@@ -29,5 +29,5 @@ def run(args):
         for k in ("dist_std_mm_min", "dist_std_mm_max", "x_std_mm_max", "y_std_mm_max", "z_std_mm_max",
                   "rms_err_mm"):
             out["twin_%s_%s" % (name, k)] = None if s[k] is None else round(s[k], 2)
-    out["twin_usloc_settled_fix_frac"] = round(summ["usloc"]["settled"]["fix_frac"], 3)
+    out["twin_usloc_settled_fix_ok_frac"] = round(summ["usloc"]["settled"]["fix_ok_frac"], 3)
     return out

@@ -115,8 +115,7 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
             # the same over the fixes whose every range the track was sure of (usloc.track
             # settled: the tag can tell a cold start's first triggers from the rest)
             settled = good & sure.all(axis=1)
-            row[pl.name]["settled"] = dict(_point_stats(d, sure, xyz, settled, truth, true_d),
-                                           fix_frac=float(settled.mean()))
+            row[pl.name]["settled"] = _point_stats(d, sure, xyz, settled, truth, true_d)
             if name == "C1":
                 cloud[pl.name] = xyz[good, :2].round(2).tolist()
         points.append(row)
@@ -151,7 +150,6 @@ def summary(points, names):
     for n in names:
         out[n] = _summary([p[n] for p in valid])
         out[n]["settled"] = _summary([p[n]["settled"] for p in valid])
-        out[n]["settled"]["fix_frac"] = float(np.mean([p[n]["settled"]["fix_frac"] for p in valid])) if valid else None
     return out
 
 

@@ -57,7 +57,7 @@ def run(args):
     # the fixes whose every range the track was sure of (a cold start's first triggers are not)
     su = s["usloc"]["settled"]
     print("usloc, settled fixes only (%.0f %% of them): distance std max %s mm, x %s, y %s, "
-          "z %s, RMS %s" % (100 * su["fix_frac"], _fmt(su["dist_std_mm_max"]), _fmt(su["x_std_mm_max"]),
+          "z %s, RMS %s" % (100 * su["fix_ok_frac"], _fmt(su["dist_std_mm_max"]), _fmt(su["x_std_mm_max"]),
                             _fmt(su["y_std_mm_max"]), _fmt(su["z_std_mm_max"]), _fmt(su["rms_err_mm"])))
     return 0
 
