@@ -95,10 +95,9 @@ class World:
         if unknown:
             raise WorldError("beacon_f_tx_hz: no beacon %s in the site" % ", ".join(map(str, sorted(unknown))))
         self._renders = {}  # emitter resonance -> (BurstResponse, samples rendered, e^(p k ts))
-        self.response = self._render(p["f_tx_hz"])[0]
         self._f_tx = dict((bid, float(f_tx.get(bid, p["f_tx_hz"]))) for bid in self.beacons)
-        for f in set(self._f_tx.values()):
-            self._render(f)
+        for f in set(self._f_tx.values()) | {p["f_tx_hz"]}:
+            self._render(f)  # now: a capture timing the burst does not fit is an error here
 
     def _render(self, f_tx_hz):
         """The burst response through an emitter at f_tx_hz, with what frames() needs of it."""
