@@ -120,8 +120,26 @@ def test_a_jump_drops_the_lock_and_it_locks_again():
     truth = np.where(np.arange(200) < 100, 300000, 300000 + 10 * PER)
     err = run(truth, 256, seed=4)
     assert np.count_nonzero(err[20:100]) == 0 and np.count_nonzero(err[120:]) == 0
-    # the two arrivals after the jump still follow the lock (one outlier must not move it)
-    assert np.all(err[100:102] == -10 * PER)
+    # the arrivals after the jump, while the lock is dropped: coarse estimates this steady
+    # (1 sample) are sure the track is wrong, so each gives its own frame's pick
+    assert np.count_nonzero(err[100:103]) == 0
+
+
+def test_one_wild_coarse_estimate_at_the_beam_edge_keeps_the_track():
+    # 4 samples of coarse noise, then one estimate 2.2 periods (13.75 samples) out: over two
+    # periods, but within 4 sigma of the spread, so no sure sign the track is wrong: the
+    # track's own period stands and the lock holds
+    rng = np.random.default_rng(7)
+    trk = track.Track(PER, OFF)
+    err = []
+    for t in range(80):
+        s = 300000
+        wild = t == 60
+        coarse = s - OFF + (int(2.2 * PER) if wild else int(rng.normal(0, 4 * 256)))
+        err.append(trk.step(True, s % PER, coarse) - s)
+        if wild:
+            assert 4 * PER * PER < (2.2 * PER) ** 2 < 16 * trk.var_q8  # the case meant
+    assert np.count_nonzero(err[40:]) == 0 and trk.locked
 
 
 def test_a_failed_arrival_gives_none_and_three_drop_the_lock():

@@ -72,11 +72,12 @@ def run(args):
     sys.stdout.flush()
     n = len(truth)
     print("demo: %d fixes in %.1f s simulated (%.1f Hz), %d valid, xy error median %.1f mm, "
-          "95 %% %.1f mm; refine %s, %d of %d ranges with the beacon's track locked, %d settled; "
-          "%.1f s wall"
+          "95 %% %.1f mm; refine %s, %d of %d ranges with the beacon's track locked, %d settled, "
+          "%d a period off; %.1f s wall"
           % (n, args.duration, n / args.duration, len(got), np.median(errs) if errs else float("nan"),
              np.percentile(errs, 95) if errs else float("nan"), site.capture["refine"],
-             stats["locked"], stats["ranges"], stats["settled"], time.time() - start), file=sys.stderr)
+             stats["locked"], stats["ranges"], stats["settled"], stats["off_period"], time.time() - start),
+          file=sys.stderr)
     truth_line.set_data(*np.array(truth).T)
     if got:
         fix_pts.set_data(*np.array(got).T)

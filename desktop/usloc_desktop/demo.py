@@ -27,11 +27,14 @@ def ellipse(site, speed_mm_s=300.0, margin=0.3):
 def fixes(world, site, pipeline, path, duration_s, stats=None):
     """Yields (t_s, truth (3,), fix (3,), ok) for each fix over duration_s of simulated time.
     stats (a dict, optional) counts "ranges", "locked": the ranges after which the beacon's
-    track is locked (its period from the prediction), and "settled": those on a sure period."""
+    track is locked (its period from the prediction), "settled": those on a sure period, and
+    "off_period": the ok ones over half a 40 kHz period from the true distance (a slip; the
+    world's truth, which the tag cannot know)."""
     ids = site.ids()
     tracks = site.tracks()
+    half_mm = world.sound_mps / world.params["f_hz"] * 500.0
     stats = {} if stats is None else stats
-    stats.update(ranges=0, locked=0, settled=0)
+    stats.update(ranges=0, locked=0, settled=0, off_period=0)
     t = 0.0
     while t < duration_s:
         d = np.zeros((1, len(ids)))
@@ -44,6 +47,7 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
             stats["locked"] += bool(trk is not None and trk.locked)
             stats["settled"] += tracks.settled
             d[0, j], ok[0, j] = site.distance_mm(bid, a.index), a.ok
+            stats["off_period"] += a.ok and abs(d[0, j] - world.true_distance_mm(bid, tag)) > half_mm
         t += len(ids) * BEACON_SLOT_S
         xyz, good = pipeline.locate(site, d, ok)
         yield t, np.array(path(t - BEACON_SLOT_S)), xyz[0], bool(good[0])
