@@ -120,25 +120,29 @@ def test_a_jump_drops_the_lock_and_it_locks_again():
     truth = np.where(np.arange(200) < 100, 300000, 300000 + 10 * PER)
     err = run(truth, 256, seed=4)
     assert np.count_nonzero(err[20:100]) == 0 and np.count_nonzero(err[120:]) == 0
-    # the arrivals after the jump, while the lock is dropped: coarse estimates this steady
-    # (1 sample) are sure the track is wrong, so each gives its own frame's pick
-    assert np.count_nonzero(err[100:103]) == 0
+    # the arrivals after the jump, while the lock is dropped: the settled track's pick stands
+    # for the first (an outlier is likelier), then coarse estimates this steady (1 sample) are
+    # sure the track is wrong, and each gives its own frame's pick
+    assert err[100] == -10 * PER and np.count_nonzero(err[101:103]) == 0
 
 
-def test_one_wild_coarse_estimate_at_the_beam_edge_keeps_the_track():
-    # 4 samples of coarse noise, then one estimate 2.2 periods (13.75 samples) out: over two
-    # periods, but within 4 sigma of the spread, so no sure sign the track is wrong: the
-    # track's own period stands and the lock holds
+def test_wild_coarse_estimates_at_the_beam_edge_keep_the_track():
+    # 4 samples of coarse noise; one estimate 2.2 periods (13.75 samples) out, over two periods
+    # but within 4 sigma of the spread: no sure sign the track is wrong. Then one 3 periods out,
+    # past 4 sigma, but the track is settled: an outlier is likelier than its loss. Both times
+    # the track's own period stands and the lock holds.
     rng = np.random.default_rng(7)
     trk = track.Track(PER, OFF)
+    wild = {60: int(2.2 * PER), 70: 3 * PER}
     err = []
     for t in range(80):
         s = 300000
-        wild = t == 60
-        coarse = s - OFF + (int(2.2 * PER) if wild else int(rng.normal(0, 4 * 256)))
+        coarse = s - OFF + wild.get(t, int(rng.normal(0, 4 * 256)))
+        if t == 60:
+            assert 4 * PER * PER < wild[t] ** 2 < 16 * trk.var_q8  # the cases meant
+        if t == 70:
+            assert wild[t] ** 2 > 16 * trk.var_q8 and trk.settled
         err.append(trk.step(True, s % PER, coarse) - s)
-        if wild:
-            assert 4 * PER * PER < (2.2 * PER) ** 2 < 16 * trk.var_q8  # the case meant
     assert np.count_nonzero(err[40:]) == 0 and trk.locked
 
 

@@ -138,14 +138,16 @@ class Track:
         idx = pick_q8(fine_q8, pred + (((c - self.amb_q8 - pred) * w) >> 8), per)
         e = c - idx - self.amb_q8  # this arrival's coarse estimate against the track's mean
         if abs(e) > 2 * per:
-            # an outlier (a 3-sigma coarse estimate at the beam edge, an echo), a jump, or a
+            # an outlier (a 4-sigma coarse estimate at the beam edge, an echo), a jump, or a
             # track lost to motion it could not follow: until lost_after in a row say it has
-            # gone, the track's own pick, unless the frame's coarse estimate is sure enough
-            # (4 sigma of its spread) to say the track is wrong: then the frame's own pick
+            # gone, a settled track's own pick stands (an outlier is likelier than its loss);
+            # an unsettled one gives way to the frame's own pick where the coarse estimate is
+            # sure enough (4 sigma of its spread) to say the track is wrong
             self._miss()
             self.pos_q8 = pred
+            own = not self.settled and e * e > 16 * self.var_q8
             self.settled = False
-            return pick_q8(fine_q8, c - self.amb_q8, per) if e * e > 16 * self.var_q8 else idx
+            return pick_q8(fine_q8, c - self.amb_q8, per) if own else idx
         self.bad = 0
         # a whole period off, at 4 sigma of the spread so far (once that is known from settle/2
         # arrivals): a carrier slip (the prediction was over half a period off: a jolt) or one
