@@ -129,7 +129,7 @@ def test_phase_offset_fit_matters():
     from usloc_desktop import pipelines
     pl = pipelines.usloc(track=False)
     caps = calibration.captures(world, site, distances_mm=(2720.0,), repeats=60)
-    fitted = calibration.phase_offset(caps, pl)
+    fitted = calibration.phase_offsets(caps, pl)[0]
     spread = {}
     wrong = fitted + 3.0
     for po in (wrong, fitted):

@@ -199,7 +199,7 @@ def test_an_emitter_off_resonance_moves_the_phase_against_the_envelope():
     w = World(site, seed=1, beacon_f_tx_hz={1: 39.5e3})
     pl = pipelines.usloc(track=False)
     caps = calibration.captures(w, site, repeats=20)
-    po = dict((b, calibration.phase_offset([c for c in caps if c[0] == b], pl)) for b in (1, 2, 3))
+    po = dict((b, calibration.phase_offsets([c for c in caps if c[0] == b], pl)[0]) for b in (1, 2, 3))
     assert po[1] - po[2] > 0.8 and abs(po[2] - po[3]) < 0.1
     with pytest.raises(WorldError, match="beacon_f_tx_hz"):
         World(site, beacon_f_tx_hz={9: 40e3})

@@ -48,40 +48,40 @@ def series(caps, site, pipeline):
     return rows
 
 
-def phase_offset(caps, pipeline, min_snr_db=30.0):
-    """The phase modes' shape constant (samples): where the phase onset sits against the coarse
-    estimate, for this system's transducers. With phase_offset 0 the phase picks the period
-    nearest the coarse estimate, so (index - coarse) is that constant wrapped into one period
-    and noisy; its circular mean over the steady (high-SNR) captures unwraps it."""
-    ang = []
+def _phase_angles(caps, pipeline, min_snr_db):
+    """Per beacon, the angles (radians of one period) of phase onset - coarse estimate over its
+    ok captures above min_snr_db, and the period (samples). With phase_offset 0 the phase picks
+    the period nearest the coarse estimate, so (index - coarse) is the shape constant wrapped
+    into one period, and noisy."""
+    by_beacon = {}
     per = None
     for bid, true, spectrum in caps:
         per = spectrum.window / spectrum.bin
         a = spectrum.detect(step=1, refine=pipeline.refine, min_snr_db=min_snr_db, phase_offset=0.0,
                             phase_min_snr_db=0.0, edge_fraction=pipeline.edge_fraction)
         d = (a.index_q8 - a.coarse_q8)[a.ok] / 256.0
-        ang.extend(2 * np.pi * d / per)
-    if len(ang) < 10:
-        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset" % min_snr_db)
+        by_beacon.setdefault(bid, []).extend(2 * np.pi * d / per)
+    return by_beacon, per
+
+
+def _circular_mean(ang, per):
     return float(per / (2 * np.pi) * np.arctan2(np.mean(np.sin(ang)), np.mean(np.cos(ang))))
 
 
-def beacon_phase_offsets(caps, pipeline, min_snr_db=30.0):
-    """{beacon id: its phase offset minus the pipeline's (samples, within half a period)}: real
-    transducer pairs differ in resonance, and 0.5 kHz moves the shape constant by ~1.2 samples,
-    most of the quarter period one global offset tolerates. Beacons with too few captures
-    above min_snr_db get none (0)."""
-    per = None
-    out = {}
-    for bid in sorted(set(c[0] for c in caps)):
-        own = [c for c in caps if c[0] == bid]
-        per = own[0][2].window / own[0][2].bin
-        try:
-            po = phase_offset(own, pipeline, min_snr_db)
-        except CalibrationError:
-            continue
-        out[bid] = float((po - pipeline.phase_offset + per / 2) % per - per / 2)
-    return out
+def phase_offsets(caps, pipeline, min_snr_db=30.0):
+    """The phase modes' shape constant (samples): where the phase onset sits against the coarse
+    estimate, for this system's transducers, as the circular mean over the steady (high-SNR)
+    captures; and {beacon id: its own minus that, within half a period}: real transducer pairs
+    differ in resonance, and 0.5 kHz moves the constant by ~1.2 samples, most of the quarter
+    period one global offset tolerates. Beacons with fewer than 10 such captures get none (0)."""
+    by_beacon, per = _phase_angles(caps, pipeline, min_snr_db)
+    ang = [v for b in by_beacon.values() for v in b]
+    if len(ang) < 10:
+        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset" % min_snr_db)
+    po = _circular_mean(ang, per)
+    own = dict((bid, float((_circular_mean(a, per) - po + per / 2) % per - per / 2))
+               for bid, a in sorted(by_beacon.items()) if len(a) >= 10)
+    return po, own
 
 
 def read_csv(path):
@@ -185,9 +185,7 @@ def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
     pipeline.configure(site.capture)
     caps = captures(world, site, repeats=repeats)
     if pipeline.refine in ("phase", "edge_phase"):
-        pipeline.beacon_phase_offset = {}
-        pipeline.phase_offset = phase_offset(caps, pipeline)
-        pipeline.beacon_phase_offset = beacon_phase_offsets(caps, pipeline)
+        pipeline.phase_offset, pipeline.beacon_phase_offset = phase_offsets(caps, pipeline)
     cal = fit(series(caps, site, pipeline))
     cal["phase_offset"] = pipeline.phase_offset
     cal["beacon_phase_offset"] = dict(pipeline.beacon_phase_offset)
