@@ -10,8 +10,8 @@ import serial
 
 from usloc import radio, records, solve
 from usloc import site as sitemod
-from usloc_desktop import deploy as deploy_mod
-from usloc_desktop.vboard import launch
+from usloc_desktop.board import deploy as deploy_mod
+from usloc_desktop.board.vboard import launch
 
 
 def read_records(port, count, kinds=("fix",), timeout_s=30.0, parser=None, start=False):
@@ -49,8 +49,8 @@ def vboard(tmp_path):
 def test_world_server_close_ends_its_threads_and_connections():
     import socket
 
-    from usloc_desktop.world import World
-    from usloc_desktop.world_server import REQUEST, Trajectory, WorldServer
+    from usloc_desktop.twin.world import World
+    from usloc_desktop.board.world_server import REQUEST, Trajectory, WorldServer
 
     site = sitemod.preset("paper")
     server = WorldServer(site, World(site, seed=0), Trajectory.around(site))
@@ -72,7 +72,7 @@ def test_world_server_close_ends_its_threads_and_connections():
 
 
 def test_output_that_does_not_fit_the_port_is_counted_as_dropped(tmp_path):
-    from usloc_desktop.vboard import VirtualBoard
+    from usloc_desktop.board.vboard import VirtualBoard
 
     board = VirtualBoard(str(tmp_path / "b"))  # the port only: nobody reads it
     try:
@@ -124,7 +124,7 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
     import math
     import statistics
 
-    from usloc_desktop.cmd_monitor import calibrated_site
+    from usloc_desktop.cli.monitor import calibrated_site
 
     world_site = sitemod.preset("paper")
     board, server = vboard(world_site, seed=3)
@@ -247,8 +247,8 @@ def test_a_mistyped_or_partial_tag_json_is_reported_and_the_tag_runs(vboard):
 
 
 def test_the_tag_survives_its_world_going_away_and_resumes(vboard):
-    from usloc_desktop.world import World
-    from usloc_desktop.world_server import Trajectory, WorldServer
+    from usloc_desktop.twin.world import World
+    from usloc_desktop.board.world_server import Trajectory, WorldServer
 
     site = sitemod.preset("paper")
     board, server = vboard(site, seed=11)
@@ -271,7 +271,7 @@ def test_the_tag_survives_its_world_going_away_and_resumes(vboard):
 
 def test_hand_over_between_triangles(vboard):
     from usloc import coverage
-    from usloc_desktop.world_server import Trajectory
+    from usloc_desktop.board.world_server import Trajectory
 
     # Figure 1 of the paper: a strip of triangles; the robot drives along it and back
     site = sitemod.from_dict({"beacons": [

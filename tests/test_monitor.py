@@ -12,8 +12,8 @@ import serial
 from test_board_e2e import vboard  # noqa: F401 - the fixture
 from usloc import records
 from usloc import site as sitemod
-from usloc_desktop import deploy as deploy_mod
-from usloc_desktop.monitor import Log, Monitor
+from usloc_desktop.board import deploy as deploy_mod
+from usloc_desktop.board.monitor import Log, Monitor
 
 
 def test_every_valid_record_is_recovered_from_a_noisy_line(tmp_path):
@@ -112,8 +112,9 @@ def test_a_port_that_never_appears_ends_at_the_deadline(tmp_path):
 
 
 def test_a_failed_deploy_closes_the_board_its_world_and_its_folder(tmp_path, monkeypatch, capsys):
-    from usloc_desktop import cli, vboard
-    from usloc_desktop.deploy import DeployError
+    from usloc_desktop import cli
+    from usloc_desktop.board import vboard
+    from usloc_desktop.board.deploy import DeployError
 
     started = []
     real_launch = vboard.launch

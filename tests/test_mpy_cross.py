@@ -33,7 +33,7 @@ def test_compiles_for_cortex_m4f(path, tmp_path):
 
 
 def test_deploy_refuses_a_board_whose_mpy_sub_version_differs(monkeypatch):
-    from usloc_desktop import deploy
+    from usloc_desktop.board import deploy
 
     emits = deploy.mpy_cross_version()
     monkeypatch.setattr(deploy, "board_arch", lambda port: ("x64", emits[0], emits[1] ^ 1))
@@ -48,7 +48,7 @@ def test_deploy_refuses_a_board_whose_mpy_sub_version_differs(monkeypatch):
                                                 "'_mpy', 0)): no answer within 60 s"),
     (subprocess.CompletedProcess("mpremote", 0, "", ""), "the board did not report its .mpy version (got '')")])
 def test_a_board_that_does_not_answer_is_a_deploy_error(monkeypatch, answer, message):
-    from usloc_desktop import deploy
+    from usloc_desktop.board import deploy
 
     def run(*a, **kw):
         if isinstance(answer, Exception):

@@ -4,8 +4,8 @@ import pytest
 from usloc import dsp
 from usloc.site import preset
 
-from usloc_desktop.batch_dsp import Spectrum
-from usloc_desktop.world import World
+from usloc_desktop.analysis.batch_dsp import Spectrum
+from usloc_desktop.twin.world import World
 
 FIELDS = ("peak", "index_q8", "coarse_q8", "fine_q8", "peak2", "floor2", "snr2_q8", "shift", "code")
 
@@ -52,7 +52,7 @@ def test_tracked_equals_core_tracks(refine, phase_offset):
     # by frame, each point's 60 repeats one beacon's triggers in turn (the beam edge too, where
     # the track holds the period below phase_min_snr_db)
     from usloc import track
-    from usloc_desktop import pipelines
+    from usloc_desktop.analysis import pipelines
     s = preset("paper")
     w = World(s, seed=21)
     pl = pipelines.usloc(refine=refine, phase_offset=phase_offset, capture=s.capture)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from usloc import site, solve
 
-from usloc_desktop import batch_solve
+from usloc_desktop.analysis import batch_solve
 
 
 def rows(seed=0):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from usloc.site import preset
 
-from usloc_desktop import campaign, calibration
+from usloc_desktop.analysis import campaign, calibration
 
 UNDER_T1 = ("A0", "A1", "B0", "B1")  # the paper: 2.13-2.49 mm
 UNDER_T2 = ("D0", "D1", "E0", "E1")  # the paper: 2.48-3.66 mm
@@ -90,7 +90,7 @@ def test_settled_fixes_are_free_of_period_slips(camp):
 
 
 def test_report_table_has_the_settled_column(camp):
-    from usloc_desktop import paper_figures
+    from usloc_desktop.report import paper_figures
     rows = dict((r[0], r[1:]) for r in paper_figures.table(camp))
     assert rows["RMS 3-D error, valid points"][3] == "%.2f" % camp["summary"]["usloc"]["settled"]["rms_err_mm"]
     lo, hi = (float(v) for v in rows["z std, valid points"][3].split("-"))
@@ -106,7 +106,7 @@ def test_each_beacon_gets_its_own_phase_offset():
     import math
 
     from usloc import site as site_mod
-    from usloc_desktop import pipelines
+    from usloc_desktop.analysis import pipelines
     site = preset("paper")
     world = campaign.World(site, seed=5, beacon_f_tx_hz={1: 39.5e3})
     pl = pipelines.usloc()
@@ -126,7 +126,7 @@ def test_phase_offset_fit_matters():
     # (8.6 mm): the coarse estimate then sits on the boundary between two
     site = preset("paper")
     world = campaign.World(site, seed=5)
-    from usloc_desktop import pipelines
+    from usloc_desktop.analysis import pipelines
     pl = pipelines.usloc(track=False)
     caps = calibration.captures(world, site, distances_mm=(2720.0,), repeats=60)
     fitted = calibration.phase_offsets(caps, pl)[0]
@@ -145,7 +145,7 @@ def test_survey_finds_the_beacons_as_mounted():
     site = preset("paper")
     built = campaign.perturbed_site(site, 8.0, 3)
     world = campaign.World(built, seed=3)
-    from usloc_desktop import pipelines
+    from usloc_desktop.analysis import pipelines
     cal = calibration.calibrate(world, site, pipelines.usloc(), repeats=10, survey_beacons=True)
     off, err = [], []
     for b, nominal in zip(built.beacons, site.beacons):
@@ -184,7 +184,7 @@ def test_fit_rejects_one_distance_per_beacon():
 def test_apply_paper_pipeline_reads_integer_argmax():
     # the paper's offsets are fitted on integer argmax arrivals; the site's default "edge"
     # would read ~14 mm shorter
-    from usloc_desktop import pipelines
+    from usloc_desktop.analysis import pipelines
     site = preset("paper")
     assert site.capture["refine"] == "edge"
     cal = {"scale": 1.001, "offset_mm": -95.0, "beacon_offset_mm": {1: 0.5, 2: -0.5, 3: 0.0}}

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from usloc.site import preset
 
-from usloc_desktop import air
-from usloc_desktop.world import World, WorldError
+from usloc_desktop.twin import air
+from usloc_desktop.twin.world import World, WorldError
 
 TS = 4e-6
 W = 125
@@ -194,7 +194,7 @@ def test_ring_down_cut_below_1e4_of_steady_state():
 def test_an_emitter_off_resonance_moves_the_phase_against_the_envelope():
     # beacon 1's emitter 0.5 kHz low: its bursts' phase onset moves against their edge (what
     # the phase modes' shape constant measures), by about 1.2 samples here; the others not
-    from usloc_desktop import calibration, pipelines
+    from usloc_desktop.analysis import calibration, pipelines
     site = preset("paper")
     w = World(site, seed=1, beacon_f_tx_hz={1: 39.5e3})
     pl = pipelines.usloc(track=False)

@@ -10,7 +10,7 @@ from usloc import coverage
 
 from . import calibration, pipelines
 from .batch_dsp import Spectrum
-from .world import DEFAULTS, World
+from ..twin.world import DEFAULTS, World
 
 
 def perturbed_site(site, mount_error_mm, seed):

@@ -15,7 +15,7 @@ import tempfile
 
 from usloc import site as sitemod
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 SHARED = os.path.join(ROOT, "shared", "usloc")
 DEVICE = os.path.join(ROOT, "device")
 # sys.implementation._mpy: bits 0..7 the .mpy version, 8..9 its sub-version (viper and native code

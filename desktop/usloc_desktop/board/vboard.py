@@ -251,7 +251,7 @@ class VirtualBoard:
 
 def launch(site, fs_dir, seed=0, silent=(), trajectory=None, physics=None, keep_log=True):
     """A world server for site (the twin's World) and a virtual board that talks to it."""
-    from .world import World
+    from ..twin.world import World
     from .world_server import Trajectory, WorldServer
 
     server = WorldServer(site, World(site, seed=seed, **(physics or {})), trajectory or Trajectory.around(site),

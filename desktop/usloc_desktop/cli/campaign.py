@@ -3,9 +3,9 @@ HELP = "re-run the paper's measurement campaign in the twin (both pipelines, sam
 
 
 def add_arguments(p):
-    from . import sites
+    from . import options
 
-    sites.add_argument(p)
+    options.add_argument(p)
     p.add_argument("--repeats", type=int, default=100, help="triggers per beacon and point (default 100)")
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--json", metavar="FILE", help="write the full results (schema: docs/twin.md)")
@@ -31,11 +31,12 @@ def run(args):
     import json
     import sys
 
-    from . import campaign, progress, sites
-    from .cli import UsageError, finite, world_errors
+    from . import options, progress
+    from ..analysis import campaign
+    from .options import UsageError, finite, world_errors
 
     finite(args.repeats, "--repeats", 2, 100000)
-    site = sites.resolve(args.site)
+    site = options.resolve(args.site)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
     finite(args.transducer_spread_hz, "--transducer-spread-hz", 0, 5000, "Hz")
     if not site.grid or site.plane_z_mm is None:

@@ -12,7 +12,7 @@ def add_arguments(p):
 
 
 def parse_ids(text):
-    from .cli import UsageError
+    from .options import UsageError
 
     try:
         return [int(t) for t in text.split(",") if t.strip()]
@@ -26,8 +26,8 @@ def run(args):
 
     from usloc import site as sitemod
 
-    from .vboard import launch
-    from .world_server import Trajectory
+    from ..board.vboard import launch
+    from ..board.world_server import Trajectory
 
     site = sitemod.load(args.site) if args.site else sitemod.preset("paper")
     board, server = launch(site, args.dir, args.seed, parse_ids(args.silent),

@@ -19,8 +19,8 @@ def calibrated_site(site, seed, path):
     """Write the site with the twin's calibration (phase offset, range scale and offsets)."""
     import json
 
-    from . import calibration, pipelines
-    from .world import World
+    from ..analysis import calibration, pipelines
+    from ..twin.world import World
 
     pl = pipelines.usloc()
     cal = calibration.calibrate(World(site, seed=seed), site, pl, repeats=10)
@@ -35,7 +35,7 @@ def run(args):
 
     from usloc import site as sitemod
 
-    from .monitor import Log, Monitor, Plot
+    from ..board.monitor import Log, Monitor, Plot
 
     site = sitemod.load(args.site) if args.site else sitemod.preset("paper")
     plot = None
@@ -79,9 +79,9 @@ def _virtual_board(site, seed, stack):
     import sys
     import tempfile
 
-    from .cli import UsageError
-    from .deploy import DeployError, deploy
-    from .vboard import launch
+    from .options import UsageError
+    from ..board.deploy import DeployError, deploy
+    from ..board.vboard import launch
 
     tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="usloc-vboard-"))
     board, server = launch(site, os.path.join(tmp, "board"), seed=seed, keep_log=False)

@@ -3,9 +3,9 @@ HELP = "the twin in the paper's setup: a robot drives, the tag prints fixes at 1
 
 
 def add_arguments(p):
-    from . import sites
+    from . import options
 
-    sites.add_argument(p)
+    options.add_argument(p)
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     p.add_argument("--speed", type=float, default=0.3, help="robot speed, m/s (default 0.3)")
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
@@ -22,13 +22,15 @@ def run(args):
 
     import numpy as np
 
-    from . import calibration, demo, figures, pipelines, sites
-    from .cli import UsageError, finite, world_errors
-    from .world import World
+    from . import options
+    from ..analysis import calibration, demo, pipelines
+    from ..report import figures
+    from .options import UsageError, finite, world_errors
+    from ..twin.world import World
 
     finite(args.duration, "--duration", 0, 3600, "s", lo_open=True)
     finite(args.speed, "--speed", 0, 5, "m/s")
-    site = sites.resolve(args.site)
+    site = options.resolve(args.site)
     world_errors(site, 0.0, 0.0, args.seed)
     if site.plane_z_mm is None:
         raise UsageError("site %r needs plane_z_mm for the demo" % site.name)

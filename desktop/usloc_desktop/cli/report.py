@@ -12,7 +12,7 @@ PIPELINES = ("paper", "usloc")
 
 def check(camp, where):
     """UsageError naming the first field of a campaign JSON the report cannot use."""
-    from .cli import UsageError
+    from .options import UsageError
 
     def bad(field, want):
         raise UsageError("%s: not a campaign JSON (%s: expected %s)" % (where, field, want))
@@ -75,8 +75,8 @@ def run(args):
     import json
     import os
 
-    from . import figures, paper_figures
-    from .cli import UsageError
+    from ..report import figures, paper_figures
+    from .options import UsageError
 
     try:
         with open(args.file) as f:

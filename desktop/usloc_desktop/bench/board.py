@@ -18,78 +18,24 @@ import json
 import os
 import subprocess
 
-from .deploy import DEVICE, ROOT
+from ..board.deploy import DEVICE, ROOT
 
-SCRIPT = r"""
-import gc, json, time, tag, hw_virtual
-from usloc import site as sitemod
-class Null:
-    def write(self, b):
-        return len(b)
-site = sitemod.preset("paper")
-cfg = dict(tag.DEFAULTS)
-hw = hw_virtual.VirtualHardware(site.capture)
-t = tag.Tag(site, hw, Null(), cfg)
-for i in range(10):
-    t.fix()
-    gc.collect()
-base = gc.mem_alloc()
-churn = 0
-u0 = hw.t_us
-for i in range(%(fixes)d):
-    gc.collect()
-    a = gc.mem_alloc()
-    gc.disable()
-    t.fix()
-    churn = max(churn, gc.mem_alloc() - a)
-    gc.enable()
-period = (hw.t_us - u0) / %(fixes)d
-gc.collect()
-mid = gc.mem_alloc()
-for i in range(%(fixes)d):
-    t.fix()
-    gc.collect()
-grown = gc.mem_alloc() - mid
-io = [0]
-def timed(f):
-    def g(*a):
-        c = time.ticks_us()
-        r = f(*a)
-        io[0] += time.ticks_diff(time.ticks_us(), c)
-        return r
-    return g
-hw.start = timed(hw.start)
-hw.wait = timed(hw.wait)
-c0 = time.ticks_us()
-for i in range(%(fixes)d):
-    t.fix()
-    gc.collect()
-compute = (time.ticks_diff(time.ticks_us(), c0) - io[0]) / %(fixes)d
-frame = t.bufs[0]
-c0 = time.ticks_us()
-for i in range(20):
-    t._measure(0, frame)
-proc = time.ticks_diff(time.ticks_us(), c0) / 20
-ranges = [(t.ids[k], t.values[k]) for k in range(3)]
-print(json.dumps({"period_us": period, "proc_us": proc, "compute_us": compute, "grown": grown, "fixes": %(fixes)d,
-                  "base": base, "churn": churn, "slot_us": tag.period_us(site.capture),
-                  "tracking_us": tag.tracking_period_us(site, ranges)}))
-"""
+MP_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mp_tag.py")
 
 
 def run(args=None, fixes=50):
     from usloc import site as sitemod
 
-    from .vboard import micropython_path
-    from .world import World
-    from .world_server import Trajectory, WorldServer
+    from ..board.vboard import micropython_path
+    from ..twin.world import World
+    from ..board.world_server import Trajectory, WorldServer
 
     site = sitemod.preset("paper")
     server = WorldServer(site, World(site, seed=0), Trajectory.around(site), keep_log=False)
     try:
         env = dict(os.environ, USLOC_WORLD=server.address,
                    MICROPYPATH=os.pathsep.join((os.path.join(ROOT, "shared"), DEVICE)))
-        r = subprocess.run([micropython_path(), "-X", "heapsize=256K", "-c", SCRIPT % {"fixes": fixes}],
+        r = subprocess.run([micropython_path(), "-X", "heapsize=256K", MP_SCRIPT, str(fixes)],
                            capture_output=True, text=True, timeout=120, env=env)
     finally:
         server.close()

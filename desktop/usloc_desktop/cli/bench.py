@@ -9,7 +9,7 @@ import sys
 
 HELP = "run the benchmarks (DSP on the MicroPython unix port, ...) and print the figures"
 
-PROVIDERS = ("usloc_desktop.bench_dsp:run", "usloc_desktop.bench_twin:run", "usloc_desktop.bench_board:run")
+PROVIDERS = ("usloc_desktop.bench.dsp:run", "usloc_desktop.bench.twin:run", "usloc_desktop.bench.board:run")
 
 
 def add_arguments(p):
@@ -25,7 +25,7 @@ def run(args):
         try:
             out.update(getattr(importlib.import_module(mod_name), fn_name)(args))
         except Exception as e:  # keep the other figures; the failure is itself a figure
-            out[mod_name.rsplit(".", 1)[-1] + "_error"] = "%s: %s" % (type(e).__name__, e)
+            out["bench_" + mod_name.rsplit(".", 1)[-1] + "_error"] = "%s: %s" % (type(e).__name__, e)
     if args.json:
         print(json.dumps(out, indent=1, sort_keys=True))
     else:

@@ -9,8 +9,8 @@ import time
 
 from usloc.site import preset
 
-from . import campaign
-from .demo import BEACON_SLOT_S
+from ..analysis import campaign
+from ..analysis.demo import BEACON_SLOT_S
 
 
 def run(args):

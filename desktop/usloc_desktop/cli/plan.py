@@ -3,9 +3,9 @@ HELP = "coverage of a site's grid points, or a triangular beacon layout for a ro
 
 
 def add_arguments(p):
-    from . import sites
+    from . import options
 
-    sites.add_argument(p)
+    options.add_argument(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--room", metavar="WxL", help="room size in metres (e.g. 12x8): plan a layout")
     p.add_argument("--ceiling", type=float, default=3.0, help="--room: ceiling height, m (default 3)")
@@ -19,7 +19,7 @@ ROOM_MAX_M = 100.0
 
 
 def _room(spec):
-    from .cli import UsageError, finite
+    from .options import UsageError, finite
 
     try:
         w, l = (float(v) for v in spec.lower().split("x"))
@@ -33,21 +33,22 @@ def _room(spec):
 def run(args):
     import json
 
-    from . import planner, sites
-    from .cli import UsageError, finite
+    from . import options
+    from ..analysis import planner
+    from .options import UsageError, finite
 
     if args.room:
         w, l = _room(args.room)
         finite(args.ceiling, "--ceiling", 0, 100, "m", lo_open=True)
         finite(args.tag_height, "--tag-height", 0, 100, "m")
         finite(args.side, "--side", 0.1, 100, "m")
-        site = sites.resolve(args.site)
+        site = options.resolve(args.site)
         try:
             plan = planner.room_layout(w, l, args.ceiling * 1e3, args.tag_height * 1e3,
                                        site.beam_half_angle_deg, None if args.side is None else args.side * 1e3)
         except planner.PlanError as e:
             raise UsageError(str(e))
-        from . import figures
+        from ..report import figures
 
         figures.room_plan(plan, w, l, args.png)
         if args.json:
@@ -58,7 +59,7 @@ def run(args):
                                                           100 * plan["covered3_frac"],
                                                           100 * plan["covered_frac"], args.png))
         return 0
-    site = sites.resolve(args.site)
+    site = options.resolve(args.site)
     if not site.grid or site.plane_z_mm is None:
         raise UsageError("site %r has no grid or plane_z_mm to plan" % site.name)
     pts = planner.grid_coverage(site)

@@ -14,7 +14,7 @@ from statistics import NormalDist
 
 import numpy as np
 
-from . import air, paths, transducer
+from . import air, rays, transducer
 
 
 @functools.lru_cache(maxsize=1)
@@ -56,7 +56,7 @@ class World:
 
     beam_half_angle_deg: None takes the site's (35 deg if it has none).
     floor_z_mm: "auto" puts the floor tag_height_mm below the site's plane_z_mm; None: no floor.
-    boxes: paths.Box objects or (x0, y0, z0, x1, y1, z1) tuples in site mm (z down).
+    boxes: rays.Box objects or (x0, y0, z0, x1, y1, z1) tuples in site mm (z down).
     beacon_f_tx_hz: {beacon id: emitter resonance, Hz} for the beacons whose emitter is not at
     f_tx_hz: a real installation's parts differ, and the burst's phase against its envelope
     (the phase modes' shape constant) moves with them."""
@@ -85,7 +85,7 @@ class World:
         self.rng = np.random.default_rng(seed)
         self.frames_rendered = 0  # every trigger rendered so far (the benchmarks count them)
         self.beacons = dict((b.id, np.array([b.x_mm, b.y_mm, b.z_mm], dtype=float)) for b in site.beacons)
-        self.boxes = [b if isinstance(b, paths.Box) else paths.Box(*b) for b in p["boxes"]]
+        self.boxes = [b if isinstance(b, rays.Box) else rays.Box(*b) for b in p["boxes"]]
         self.sound_mps = float(air.speed_of_sound(p["temp_c"], p["rh"], p["p_kpa"]))
         self.alpha_db_per_m = float(air.absorption_db_per_m(p["f_hz"], p["temp_c"], p["rh"], p["p_kpa"])) \
             if p["absorption"] else 0.0
@@ -129,9 +129,9 @@ class World:
         return float(d) if d.ndim == 0 else d
 
     def trace(self, beacon_id, tags_xyz_mm):
-        """The candidate paths (paths.PathSet) from a beacon to M tags."""
+        """The candidate paths (rays.PathSet) from a beacon to M tags."""
         p = self.params
-        return paths.trace(self.position(beacon_id), tags_xyz_mm, p["floor_z_mm"], p["floor_gain"],
+        return rays.trace(self.position(beacon_id), tags_xyz_mm, p["floor_z_mm"], p["floor_gain"],
                            self.boxes, p["box_gain"], 10 ** (-p["block_db"] / 20.0))
 
     def path_amplitudes(self, ps):

@@ -14,8 +14,8 @@ def add_arguments(p):
 
 
 def run(args):
-    from .cli import UsageError
-    from .deploy import DeployError, deploy
+    from .options import UsageError
+    from ..board.deploy import DeployError, deploy
 
     try:
         deploy(args.port, args.site, args.march, {"output": args.output, "realtime": args.realtime},

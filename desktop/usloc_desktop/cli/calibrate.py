@@ -3,9 +3,9 @@ HELP = "fit range scale/offset from known distances (twin or CSV) and write them
 
 
 def add_arguments(p):
-    from . import sites
+    from . import options
 
-    sites.add_argument(p)
+    options.add_argument(p)
     p.add_argument("--csv", metavar="FILE", help="real measurements: columns beacon,true_mm,raw_mm "
                    "(raw_mm: eq. 1 uncalibrated); default: measure in the twin")
     p.add_argument("--out", metavar="FILE", help="write the calibrated site file here")
@@ -25,11 +25,12 @@ def run(args):
     import json
     import sys
 
-    from . import calibration, campaign, pipelines, sites
-    from .cli import UsageError, finite, world_errors
-    from .world import World
+    from . import options
+    from ..analysis import calibration, campaign, pipelines
+    from .options import UsageError, finite, world_errors
+    from ..twin.world import World
 
-    site = sites.resolve(args.site)
+    site = options.resolve(args.site)
     finite(args.repeats, "--repeats", 1, 100000)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
     pl = None

@@ -1,0 +1,46 @@
+"""Helpers every command shares: the --site option (a preset name or a site file), bad-input
+errors and range checks of numeric arguments."""
+import math
+import os
+
+from usloc import site as site_mod
+
+
+def resolve(spec):
+    """The Site for a preset name or a site file path; SiteError (exit 2) when neither."""
+    if os.path.exists(spec) or spec.endswith(".json") or os.sep in spec:
+        return site_mod.load(spec)
+    return site_mod.preset(spec)
+
+
+def add_argument(p):
+    p.add_argument("--site", default="paper", help="preset name (paper) or site file (default paper)")
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+def finite(value, name, lo=None, hi=None, unit="", lo_open=False):
+    """value if it is a finite number within [lo, hi] (lo excluded with lo_open), else UsageError
+    naming the argument, its range and unit. None passes (an option left out)."""
+    if value is None:
+        return value
+    u = " " + unit if unit else ""
+    rng = "%s%s, %s]" % ("(" if lo_open else "[", "-inf" if lo is None else "%g" % lo, "inf" if hi is None else "%g" % hi)
+    if not math.isfinite(value) or (lo is not None and (value < lo or (lo_open and value == lo))) \
+            or (hi is not None and value > hi):
+        raise UsageError("%s must be in %s%s, got %r" % (name, rng, u, value))
+    return value
+
+
+def world_errors(site, mount_error_mm, temp_error_c, seed):
+    """The twin's --mount-error-mm, --temp-error-c (the true air within -40..80 C, as a site's)
+    and --seed, checked."""
+    finite(mount_error_mm, "--mount-error-mm", 0, 1000, "mm")
+    finite(temp_error_c, "--temp-error-c", -120, 120, "C")
+    if not -40 <= site.temp_c + temp_error_c <= 80:
+        raise UsageError("--temp-error-c: the true air (site %g C %+g C) must lie in -40..80 C"
+                         % (site.temp_c, temp_error_c))
+    if seed < 0:
+        raise UsageError("--seed must be >= 0, got %d" % seed)

@@ -1,0 +1,1 @@
+"""Figures and tables: matplotlib plots of campaigns and plans, and the paper's own figures."""
