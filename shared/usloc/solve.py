@@ -76,7 +76,7 @@ def _finite(v):
     return v == v and v != _INF and v != _NINF
 
 
-def _frame(o, bj, bk, side):
+def beacon_frame(o, bj, bk, side):
     """Orthonormal frame at o: ex towards bj, ey towards bk in the plane, ez = ex x ey turned to
     the tag's side (+z global when side > 0). None when the three points are (nearly) collinear."""
     ex = _unit(_sub(bj, o))
@@ -95,7 +95,7 @@ def _frame(o, bj, bk, side):
 def _trilaterate(b, d, i, j, k, side):
     """Paper eq. (3)-(5) in the frame of beacons i (origin), j (x axis), k (xy plane); the point
     in the centred metre coordinates, or a reason string."""
-    f = _frame(b[i], b[j], b[k], side)
+    f = beacon_frame(b[i], b[j], b[k], side)
     if f is None:
         return "degenerate"
     ex, ey, ez = f
@@ -184,7 +184,7 @@ def _start(b, d, side):
         o = _norm((v[0] - t * ex[0], v[1] - t * ex[1], v[2] - t * ex[2]))
         if o > off:
             off, k = o, i
-    f = _frame(b[0], b[far], b[k], side)
+    f = beacon_frame(b[0], b[far], b[k], side)
     if f is None:
         return "degenerate"
     ex, ey, ez = f

@@ -13,7 +13,7 @@ def _frames(b, side):
     """The core's frame (origin, ex, ey, ez) for beacon triples (i, j, k) of the centred b."""
     out = []
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        f = solve._frame(tuple(b[i]), tuple(b[j]), tuple(b[k]), side)
+        f = solve.beacon_frame(tuple(b[i]), tuple(b[j]), tuple(b[k]), side)
         out.append(None if f is None else (i, j, k, b[i]) + tuple(np.array(v) for v in f))
     return out
 
@@ -107,7 +107,7 @@ def _lsq(b, d, side, max_iter):
     v = b - b[0]
     off = np.linalg.norm(v - np.outer(v @ ex0, ex0), axis=1)
     k = int(np.flatnonzero(off == off.max())[0])
-    o, ex, ey, ez = (np.array(t) for t in ((b[0],) + solve._frame(tuple(b[0]), tuple(b[far]), tuple(b[k]), side)))
+    o, ex, ey, ez = (np.array(t) for t in ((b[0],) + solve.beacon_frame(tuple(b[0]), tuple(b[far]), tuple(b[k]), side)))
     g = -(np.sum((d[:, :, None] - d[:, None, :]) * (d[:, :, None] + d[:, None, :]), axis=2)
           - np.sum(np.sum(b * b, axis=1)[:, None] - np.sum(b * b, axis=1)[None, :], axis=1)) / (2 * n)
     uv = np.column_stack([b @ ex, b @ ey])

@@ -11,11 +11,12 @@ from usloc import coverage, ranging, solve
 from usloc import site as site_mod
 
 from .batch_dsp import Spectrum
+from ..errors import InputError
 
 PAPER_SERIES_MM = (1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 4400.0)
 
 
-class CalibrationError(ValueError):
+class CalibrationError(InputError):
     """Measurements that cannot be fitted (too few, one distance only, bad CSV)."""
 
 

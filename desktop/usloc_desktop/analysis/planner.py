@@ -10,12 +10,14 @@ import math
 import numpy as np
 from usloc import coverage
 
+from ..errors import InputError
+
 
 MAX_CELLS = 1e6  # coverage samples of a room
 MAX_BEACONS = 100000
 
 
-class PlanError(ValueError):
+class PlanError(InputError):
     """A room that cannot hold one triangle, or impossible heights."""
 
 

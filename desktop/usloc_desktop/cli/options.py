@@ -5,6 +5,8 @@ import os
 
 from usloc import site as site_mod
 
+from ..errors import InputError
+
 
 def resolve(spec):
     """The Site for a preset name or a site file path; SiteError (exit 2) when neither."""
@@ -17,7 +19,7 @@ def add_argument(p):
     p.add_argument("--site", default="paper", help="preset name (paper) or site file (default paper)")
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad input from the user: printed as one line, exit code 2."""
 
 

@@ -15,6 +15,7 @@ from statistics import NormalDist
 import numpy as np
 
 from . import air, rays, transducer
+from ..errors import InputError
 
 
 @functools.lru_cache(maxsize=1)
@@ -47,7 +48,7 @@ DEFAULTS = {
 }
 
 
-class WorldError(ValueError):
+class WorldError(InputError):
     """Parameters (a site's capture, physics keywords) the world cannot render."""
 
 
