@@ -42,13 +42,21 @@ t = time.ticks_us()
 for fr in frames:
     det.detect(fr)
 us_usloc = time.ticks_diff(time.ticks_us(), t) / len(frames)
-gc.collect()
-gc.disable()
-a0 = gc.mem_alloc()
-for fr in frames:
-    det.detect(fr)
-heap = (gc.mem_alloc() - a0) / len(frames)
-gc.enable()
+
+
+def heap_per_frame(det, frames):
+    # in a function: a module-level name made inside the window would grow the globals dict
+    gc.collect()
+    gc.disable()
+    a0 = gc.mem_alloc()
+    for fr in frames:
+        det.detect(fr)
+    a1 = gc.mem_alloc()
+    gc.enable()
+    return (a1 - a0) / len(frames)
+
+
+heap = heap_per_frame(det, frames)
 nb = min(len(frames), BASELINE_FRAMES)
 t = time.ticks_us()
 peaks = [baseline(fr) for fr in frames[:nb]]
