@@ -25,6 +25,11 @@ _BIAS = const(32768)  # tables are stored biased in array('H'): viper loads 16 b
 _MAG2_LIMIT = const(32000)  # (Y >> shift) <= this keeps the squared magnitude < 2^30
 _CLIP_Q8 = const(1 << 29)  # SNR power ratio clip, x256 (~63 dB)
 
+# Arrival.code: an index into REASONS
+ARRIVAL_OK = const(0)
+ARRIVAL_LOW_SNR = const(1)       # peak not min_snr_db above the frame's median magnitude
+ARRIVAL_EDGE = const(2)          # peak on the searched range's border, or no rising edge: cut off
+ARRIVAL_SHORT_FRAME = const(3)   # fewer samples than one window
 REASONS = ("ok", "low_snr", "edge", "short_frame")
 # Limits of the 32-bit board arithmetic: |Y| bound N * 255/2 * (W + 2) < 2^30 needs N <= 256
 # (and the 31-bit small ints detect returns); sum and mean of a frame and of its mag2 stay in
@@ -32,6 +37,12 @@ REASONS = ("ok", "low_snr", "edge", "short_frame")
 MAX_WINDOW = const(256)
 MAX_SAMPLES = const(16384)
 MAX_SNR_DB = const(60)
+# Detector.refine: an index into REFINE
+REFINE_NONE = const(0)
+REFINE_PARABOLA = const(1)
+REFINE_PHASE = const(2)
+REFINE_EDGE = const(3)
+REFINE_EDGE_PHASE = const(4)
 REFINE = ("none", "parabola", "phase", "edge", "edge_phase")
 
 
