@@ -27,9 +27,9 @@ _CLIP_Q8 = const(1 << 29)  # SNR power ratio clip, x256 (~63 dB)
 
 # Arrival.code: an index into REASONS
 ARRIVAL_OK = const(0)
-ARRIVAL_LOW_SNR = const(1)       # peak not min_snr_db above the frame's median magnitude
+ARRIVAL_LOW_SNR = const(1)       # peak not min_snr_db above the noise floor
 ARRIVAL_EDGE = const(2)          # peak on the searched range's border, or no rising edge: cut off
-ARRIVAL_SHORT_FRAME = const(3)   # fewer samples than one window
+ARRIVAL_SHORT_FRAME = const(3)   # the frame is shorter than n samples
 REASONS = ("ok", "low_snr", "edge", "short_frame")
 # Limits of the 32-bit board arithmetic: |Y| bound N * 255/2 * (W + 2) < 2^30 needs N <= 256
 # (and the 31-bit small ints detect returns); sum and mean of a frame and of its mag2 stay in
