@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from usloc import dsp
+from usloc.site import CAPTURE_DEFAULTS as _CAP
 
 _MAG2_LIMIT = 32000
 _CLIP_Q8 = 1 << 29
@@ -137,7 +138,7 @@ class Spectrum:
     """The sliding bin of every window start of a batch of frames (M, n) uint8, computed once;
     detect() then runs any of the Detector's settings on it."""
 
-    def __init__(self, frames, window=125, bin=20):
+    def __init__(self, frames, window=_CAP["window"], bin=_CAP["bin"]):
         x = np.asarray(frames, dtype=np.int32)  # x * twiddle < 2^23: exact in int32
         m, n = x.shape
         self.n, self.window, self.bin = n, window, bin
@@ -172,9 +173,11 @@ class Spectrum:
         s = self._cum[rows, np.clip(hi, 0, None)] - self._cum[rows, np.clip(lo, 0, None)]
         return np.where(cnt > 0, s // np.maximum(cnt, 1), 0)
 
-    def detect(self, step=1, refine="parabola", min_snr_db=12.0, phase_offset=0.0, lo=0, hi=-1,
-               edge_fraction=0.75, phase_min_snr_db=30.0):
-        """Arrivals for every row; lo, hi: ints or per-row arrays (inclusive window starts)."""
+    def detect(self, step=_CAP["step"], refine=_CAP["refine"], min_snr_db=_CAP["min_snr_db"],
+               phase_offset=_CAP["phase_offset"], lo=0, hi=-1,
+               edge_fraction=_CAP["edge_fraction"], phase_min_snr_db=_CAP["phase_min_snr_db"]):
+        """Arrivals for every row; lo, hi: ints or per-row arrays (inclusive window starts).
+        The defaults are the site's capture defaults (usloc.site.CAPTURE_DEFAULTS)."""
         if refine not in dsp.REFINE:
             raise ValueError("refine: one of " + ", ".join(dsp.REFINE))
         if step < 1 or (step > 1 and refine != "none"):  # as usloc.dsp.Detector

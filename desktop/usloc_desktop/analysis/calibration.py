@@ -9,7 +9,9 @@ import csv
 import numpy as np
 from usloc import coverage, ranging, solve
 from usloc import site as site_mod
+from usloc.site import CAPTURE_DEFAULTS
 
+from . import pipelines
 from .batch_dsp import Spectrum
 from ..errors import InputError
 
@@ -69,7 +71,7 @@ def _circular_mean(ang, per):
     return float(per / (2 * np.pi) * np.arctan2(np.mean(np.sin(ang)), np.mean(np.cos(ang))))
 
 
-def phase_offsets(caps, pipeline, min_snr_db=30.0):
+def phase_offsets(caps, pipeline, min_snr_db=CAPTURE_DEFAULTS["phase_min_snr_db"]):
     """The phase modes' shape constant (samples): where the phase onset sits against the coarse
     estimate, for this system's transducers, as the circular mean over the steady (high-SNR)
     captures; and {beacon id: its own minus that, within half a period}: real transducer pairs
@@ -185,7 +187,7 @@ def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
     + "beacons" when surveyed)."""
     pipeline.configure(site.capture)
     caps = captures(world, site, repeats=repeats)
-    if pipeline.refine in ("phase", "edge_phase"):
+    if pipeline.refine in pipelines.PHASE_REFINES:
         pipeline.phase_offset, pipeline.beacon_phase_offset = phase_offsets(caps, pipeline)
     cal = fit(series(caps, site, pipeline))
     cal["phase_offset"] = pipeline.phase_offset

@@ -59,7 +59,8 @@ def _point_stats(d, ok, xyz, good, truth, true_d):
 
 
 def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibrate=True,
-        refine="edge_phase", reading="sample", world_params=None, progress=None, track=True,
+        refine=pipelines.USLOC_REFINE, reading=pipelines.PAPER_READING, world_params=None,
+        progress=None, track=pipelines.USLOC_TRACK,
         survey=False, transducer_spread_hz=0.0):
     """The campaign as a JSON-ready dict (schema: docs/twin.md). survey: the usloc pipeline also
     surveys the beacons from the grid (calibration.survey) after its range calibration; off by

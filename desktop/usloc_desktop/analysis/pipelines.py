@@ -14,16 +14,24 @@ import math
 
 import numpy as np
 from usloc import track
+from usloc.site import CAPTURE_DEFAULTS
 
 from . import batch_solve
 from .batch_dsp import Spectrum
 
-PAPER_STEP = 62
+# The pipelines' own defaults; the detector's settings (window, bin, SNR thresholds, edge
+# fraction) are a site's capture parameters (usloc.site.CAPTURE_DEFAULTS, Pipeline.configure).
+PAPER_STEP = 62  # N/2: the paper's grid of window starts
+PAPER_READING = "sample"  # "sample" or "literal" (above)
+USLOC_REFINE = "edge_phase"
+USLOC_TRACK = True  # each beacon's arrivals in turn through a usloc.track.Track
+PHASE_REFINES = ("phase", "edge_phase")  # the refinements that use a phase offset
 
 
 class Pipeline:
-    def __init__(self, name, method, refine="none", reading="sample", phase_offset=0.0, min_snr_db=12.0,
-                 track=False, capture=None):
+    def __init__(self, name, method, refine="none", reading=PAPER_READING,
+                 phase_offset=CAPTURE_DEFAULTS["phase_offset"],
+                 min_snr_db=CAPTURE_DEFAULTS["min_snr_db"], track=False, capture=None):
         self.name = name
         self.track = track
         self.method = method
@@ -31,10 +39,10 @@ class Pipeline:
         self.reading = reading
         self.phase_offset = phase_offset
         self.beacon_phase_offset = {}  # {beacon id: samples} added to phase_offset (calibration)
-        self.window, self.bin = 125, 20
+        self.window, self.bin = CAPTURE_DEFAULTS["window"], CAPTURE_DEFAULTS["bin"]
         self.min_snr_db = min_snr_db
-        self.edge_fraction = 0.75
-        self.phase_min_snr_db = 30.0
+        self.edge_fraction = CAPTURE_DEFAULTS["edge_fraction"]
+        self.phase_min_snr_db = CAPTURE_DEFAULTS["phase_min_snr_db"]
         if capture is not None:
             self.configure(capture)
 
@@ -68,7 +76,7 @@ class Pipeline:
         if (spectrum.window, spectrum.bin) != (self.window, self.bin):
             raise ValueError("spectrum window/bin %d/%d, pipeline %d/%d"
                              % (spectrum.window, spectrum.bin, self.window, self.bin))
-        tracked = self.track and self.refine in ("phase", "edge_phase")
+        tracked = self.track and self.refine in PHASE_REFINES
         po = self.phase_offset + self.beacon_phase_offset.get(beacon_id, 0.0)
         if self.name == "paper":
             a = spectrum.detect(step=PAPER_STEP, refine="none", min_snr_db=self.min_snr_db)
@@ -118,8 +126,9 @@ class Pipeline:
 
 def paper(capture=None, **kw):
     """capture: a site's capture parameters (Pipeline.configure)."""
-    return Pipeline("paper", "three_frame", reading=kw.get("reading", "sample"), capture=capture)
+    return Pipeline("paper", "three_frame", reading=kw.get("reading", PAPER_READING), capture=capture)
 
 
-def usloc(refine="edge_phase", phase_offset=0.0, track=True, capture=None):
+def usloc(refine=USLOC_REFINE, phase_offset=CAPTURE_DEFAULTS["phase_offset"], track=USLOC_TRACK,
+          capture=None):
     return Pipeline("usloc", "lsq", refine=refine, phase_offset=phase_offset, track=track, capture=capture)

@@ -29,7 +29,7 @@ def water_mole_fraction(temp_c, rh, p_kpa=P_REF_KPA):
     return rh / 100.0 * f * psv / p_pa
 
 
-def speed_of_sound(temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA, co2=0.0004):
+def speed_of_sound(temp_c, rh, p_kpa=P_REF_KPA, co2=0.0004):
     """Speed of sound in m/s (Cramer 1993, valid 0-30 C, 60-110 kPa, up to 6 % water)."""
     a = _CRAMER
     t = temp_c
@@ -40,7 +40,7 @@ def speed_of_sound(temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA, co2=0.0004):
             + a[12] * xw * xw + a[13] * p * p + a[14] * co2 * co2 + a[15] * xw * p * co2)
 
 
-def absorption_db_per_m(f_hz=40e3, temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA):
+def absorption_db_per_m(f_hz, temp_c, rh, p_kpa=P_REF_KPA):
     """Pure-tone atmospheric absorption coefficient in dB/m (ISO 9613-1 eq. 5)."""
     t = temp_c + 273.15
     pa = p_kpa / P_REF_KPA

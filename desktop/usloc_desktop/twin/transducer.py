@@ -3,7 +3,8 @@
 Each transducer is a second-order band-pass resonator (the Butterworth-Van Dyke series branch
 seen from the drive): H(s) = (w0/Q) s / (s^2 + (w0/Q) s + w0^2), unity gain at resonance. A
 400ST/SR-type pair has a -6 dB bandwidth of a few kHz, Q of about 15-30 per transducer; the
-defaults (17, 15) make the received maximum level off near 20 periods, as the paper found.
+world's (twin.world.DEFAULTS: 17, 15) make the received maximum level off near 20 periods, as
+the paper found.
 
 The beacon drives n whole periods of a sine at f (the square drive's harmonics at 3f and up are
 >30 dB down after two resonators). Because the burst is whole periods, it is g(t) - g(t - Tb)
@@ -19,7 +20,7 @@ import numpy as np
 class BurstResponse:
     """Received waveform of an n-period burst through emitter and receiver resonators."""
 
-    def __init__(self, f_hz=40e3, periods=20, f_tx_hz=40e3, q_tx=30.0, f_rx_hz=40e3, q_rx=25.0):
+    def __init__(self, f_hz, periods, f_tx_hz, q_tx, f_rx_hz, q_rx):
         w = 2 * math.pi * f_hz
         self.burst_s = periods / f_hz
         num = np.array([1.0])
@@ -78,7 +79,7 @@ def _j1(x):
     return out
 
 
-def piston_ka(half_angle_deg=35.0, level_db=-10.0):
+def piston_ka(half_angle_deg, level_db):
     """ka of a baffled piston whose pattern 2 J1(x)/x, x = ka sin(theta), is level_db at the
     half-angle (the datasheet's beam width), by bisection on the main lobe (x < 3.83)."""
     target = 10 ** (level_db / 20.0)

@@ -13,6 +13,7 @@ import math
 from statistics import NormalDist
 
 import numpy as np
+from usloc.site import CAPTURE_DEFAULTS
 
 from . import air, rays, transducer
 from ..errors import InputError
@@ -28,10 +29,6 @@ def _normal_table():
     inv = NormalDist().inv_cdf
     return np.array([inv((k + 0.5) / 65536.0) for k in range(65536)], dtype=np.float32)
 
-# The noise model, calibrated against the paper's distance repeatability (docs/twin.md).
-NOISE_LSB = 0.85
-JITTER_US = 2.0
-
 DEFAULTS = {
     "temp_c": None, "rh": None, "p_kpa": air.P_REF_KPA,  # None: the site's environment
     "f_hz": 40e3, "periods": 20, "f_tx_hz": 40e3, "q_tx": 17.0, "f_rx_hz": 40e3, "q_rx": 15.0,
@@ -40,8 +37,10 @@ DEFAULTS = {
     "tx_back_db": -40.0, "rx_back_db": -30.0,  # rays from behind: ceiling mount, robot deck
     "amplitude_lsb_1m": 180.0,  # on-axis steady-state ADC amplitude at 1 m, no absorption
     "absorption": True,
-    "noise_lsb": NOISE_LSB, "dc_lsb": 128.0, "adc_bits": 8,
-    "latency_us": 272.0, "jitter_us": JITTER_US,
+    # the noise model: noise_lsb and jitter_us calibrated against the paper's distance
+    # repeatability (docs/twin.md, "Noise calibration")
+    "noise_lsb": 0.85, "dc_lsb": 128.0, "adc_bits": 8,
+    "latency_us": 272.0, "jitter_us": 2.0,
     "t0_us": None, "ts_us": None, "n_samples": None,  # None: the site's capture
     "floor_z_mm": "auto", "tag_height_mm": 100.0, "floor_gain": 0.9,
     "boxes": (), "box_gain": 0.7, "block_db": 40.0,
@@ -69,9 +68,9 @@ class World:
         p = dict(DEFAULTS)
         p.update(physics)
         cap = getattr(site, "capture", {}) or {}
-        for k, default in (("t0_us", 2944.0), ("ts_us", 4.0), ("n_samples", 2700)):
+        for k in ("t0_us", "ts_us", "n_samples"):
             if p[k] is None:
-                p[k] = cap.get(k, default)
+                p[k] = cap.get(k, CAPTURE_DEFAULTS[k])
         if p["beam_half_angle_deg"] is None:
             p["beam_half_angle_deg"] = getattr(site, "beam_half_angle_deg", None) or 35.0
         if p["temp_c"] is None:
