@@ -228,9 +228,9 @@ def test_campaign_runs_the_sites_detector():
                       (det.detect(f.tobytes()) for f in world.frames(bid, np.repeat(truth[None], repeats, axis=0)))]
                 c = [code for code, _ in rs]
                 codes += c
-                ok.append(c.count(0) / repeats)
+                ok.append(c.count(dsp.ARRIVAL_OK) / repeats)
                 # range statistics over the ok arrivals only (None under 2)
-                d = [float(s.distance_mm(bid, i)) for code, i in rs if code == 0]
+                d = [float(s.distance_mm(bid, i)) for code, i in rs if code == dsp.ARRIVAL_OK]
                 got = [p["usloc"][k][j] for k in ("dist_mean_mm", "dist_std_mm", "dist_err_mm")]
                 if len(d) < 2:
                     assert got == [None, None, None]
@@ -239,7 +239,7 @@ def test_campaign_runs_the_sites_detector():
                     assert got == pytest.approx([np.mean(d), np.std(d, ddof=1), np.mean(d) - p["true_mm"][j]], abs=1e-9)
                     stats[m] = stats.get(m, 0) + 1
             assert p["usloc"]["range_ok_frac"] == ok
-        low[m] = codes.count(1)
+        low[m] = codes.count(dsp.ARRIVAL_LOW_SNR)
     assert low[40.0] > low[12.0] + 10
     assert stats[12.0] >= 8 and nones[40.0] > nones.get(12.0, 0)
 

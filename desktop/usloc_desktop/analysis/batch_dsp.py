@@ -28,7 +28,7 @@ class Arrivals:
 
     @property
     def ok(self):
-        return self.code == 0
+        return self.code == dsp.ARRIVAL_OK
 
     @property
     def snr_db(self):
@@ -207,12 +207,12 @@ class Spectrum:
         q8 = p << 8
         mode = dsp.REFINE.index(refine)
         no_edge = np.zeros(m, dtype=bool)
-        inner = (lo < p) & (p < hi) if mode else np.zeros(m, dtype=bool)
-        if mode in (1, 2):
+        inner = (lo < p) & (p < hi) if mode != dsp.REFINE_NONE else np.zeros(m, dtype=bool)
+        if mode in (dsp.REFINE_PARABOLA, dsp.REFINE_PHASE):
             pm = np.clip(p - 1, 0, last)
             pp = np.clip(p + 1, 0, last)
             q8 = np.where(inner, q8 + _vertex_q8(_isqrt(mag2[rows, pm]), _isqrt(peak2), _isqrt(mag2[rows, pp])), q8)
-        elif mode in (3, 4):
+        elif mode in (dsp.REFINE_EDGE, dsp.REFINE_EDGE_PHASE):
             edge_q8 = int(edge_fraction * 256 + 0.5)
             level = (_isqrt(peak2) * edge_q8) >> 8
             c = _edge_q8(mag2, p, lo, level)
@@ -221,7 +221,7 @@ class Spectrum:
             q8 = np.where(inner & found, c + nw * (256 - edge_q8), q8)
         coarse_q8 = q8
         fine_q8 = np.full(m, -1, dtype=np.int64)
-        if mode in (2, 4):
+        if mode in (dsp.REFINE_PHASE, dsp.REFINE_EDGE_PHASE):
             off_q8 = int(math.floor(phase_offset * 256 + 0.5))
             min_ph = min(int(256 * 10 ** (phase_min_snr_db / 10) + 0.5), _CLIP_Q8)
             atan_t = [int(math.atan(2.0 ** -i) / (2 * math.pi) * 65536 + 0.5) for i in range(16)]
@@ -233,6 +233,8 @@ class Spectrum:
             q8 = np.where(inner, np.where(use, fine + kk * per, q8 + off_q8), q8)
             fine_q8 = np.where(inner & use, fine, -1)
         min_q8 = int(256 * 10 ** (min_snr_db / 10) + 0.5)
-        code = np.where(snr2_q8 < min_q8, 1, np.where((p == lo) | (p + step > hi) | no_edge, 2, 0))
+        code = np.where(snr2_q8 < min_q8, dsp.ARRIVAL_LOW_SNR,
+                        np.where((p == lo) | (p + step > hi) | no_edge, dsp.ARRIVAL_EDGE,
+                                 dsp.ARRIVAL_OK))
         return Arrivals(window=nw, bin=self.bin, peak=p, index_q8=q8, coarse_q8=coarse_q8, fine_q8=fine_q8, peak2=peak2, floor2=floor2,
                         snr2_q8=snr2_q8, shift=self.shift, code=code)
