@@ -48,7 +48,7 @@ def test_step_needs_refine_none_as_core(frames, refine):
 
 @pytest.mark.parametrize("refine,phase_offset", [("edge_phase", 2.2), ("phase", -1.4)])
 def test_tracked_equals_core_tracks(refine, phase_offset):
-    # pipelines.Pipeline._tracked against usloc.track.Tracks around usloc.dsp.Detector, frame
+    # pipelines.Pipeline.arrivals (tracked) against usloc.track.Tracks around usloc.dsp.Detector, frame
     # by frame, each point's 60 repeats one beacon's triggers in turn (the beam edge too, where
     # the track holds the period below phase_min_snr_db)
     from usloc import track

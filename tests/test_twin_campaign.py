@@ -2,9 +2,11 @@
 on-axis calibration removes the radio latency and a wrong assumed temperature."""
 import numpy as np
 import pytest
+from usloc import site as site_mod
 from usloc.site import preset
 
 from usloc_desktop.analysis import campaign, calibration
+from usloc_desktop.twin.world import World
 
 UNDER_T1 = ("A0", "A1", "B0", "B1")  # the paper: 2.13-2.49 mm
 UNDER_T2 = ("D0", "D1", "E0", "E1")  # the paper: 2.48-3.66 mm
@@ -105,10 +107,9 @@ def test_each_beacon_gets_its_own_phase_offset():
     import json
     import math
 
-    from usloc import site as site_mod
     from usloc_desktop.analysis import pipelines
     site = preset("paper")
-    world = campaign.World(site, seed=5, beacon_f_tx_hz={1: 39.5e3})
+    world = World(site, seed=5, beacon_f_tx_hz={1: 39.5e3})
     pl = pipelines.usloc()
     cal = calibration.calibrate(world, site, pl, repeats=20)
     d = cal["beacon_phase_offset"]
@@ -125,7 +126,7 @@ def test_phase_offset_fit_matters():
     # lone frames under a beacon with the phase offset half a period off its fit slip periods
     # (8.6 mm): the coarse estimate then sits on the boundary between two
     site = preset("paper")
-    world = campaign.World(site, seed=5)
+    world = World(site, seed=5)
     from usloc_desktop.analysis import pipelines
     pl = pipelines.usloc(track=False)
     caps = calibration.captures(world, site, distances_mm=(2720.0,), repeats=60)
@@ -144,7 +145,7 @@ def test_survey_finds_the_beacons_as_mounted():
     # (tag on marked floor points, ranges calibrated on axis) finds where they really are
     site = preset("paper")
     built = campaign.perturbed_site(site, 8.0, 3)
-    world = campaign.World(built, seed=3)
+    world = World(built, seed=3)
     from usloc_desktop.analysis import pipelines
     cal = calibration.calibrate(world, site, pipelines.usloc(), repeats=10, survey_beacons=True)
     off, err = [], []
@@ -201,7 +202,7 @@ def _site(min_snr_db, points=("A0", "C1", "D2", "E3")):
     d = preset("paper").to_dict()
     d["capture"]["min_snr_db"] = min_snr_db
     d["grid"] = [g for g in d["grid"] if g["name"] in points]
-    return calibration.site_mod.from_dict(d)
+    return site_mod.from_dict(d)
 
 
 def test_campaign_runs_the_sites_detector():
@@ -216,7 +217,7 @@ def test_campaign_runs_the_sites_detector():
         s = _site(m)
         res = campaign.run(s, repeats=repeats, seed=6, calibrate=False, track=False)
         assert res["pipelines"]["usloc"]["min_snr_db"] == m == res["pipelines"]["paper"]["min_snr_db"]
-        world = campaign.World(s, seed=6)
+        world = World(s, seed=6)
         det = dsp.Detector(refine="edge_phase", min_snr_db=m, edge_fraction=s.capture["edge_fraction"],
                            phase_min_snr_db=s.capture["phase_min_snr_db"])
         codes = []

@@ -179,7 +179,7 @@ def test_beam_width_is_the_sites(half_angle):
 
 def test_ring_down_cut_below_1e4_of_steady_state():
     w = world()
-    resp, span, _ = w._render(w.params["f_tx_hz"])
+    resp, span, _ = w.response(w.params["f_tx_hz"])
     # steady state: the gated-on sine long after the switch-on (the resonators' modes gone)
     steady = np.abs(resp.r(0.02 + np.arange(0.0, 25e-6, 0.05e-6))).max()
     assert steady == pytest.approx(1.0, rel=1e-6)  # tuned pair: unity gain

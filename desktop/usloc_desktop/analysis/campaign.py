@@ -7,6 +7,7 @@ on-axis series 1.5-4.4 m, straight-line fit). The world may differ from the site
 believes: beacons mounted off their nominal positions, a wrong assumed temperature."""
 import numpy as np
 from usloc import coverage
+from usloc import site as site_mod
 
 from . import calibration, pipelines
 from .batch_dsp import Spectrum
@@ -20,7 +21,7 @@ def perturbed_site(site, mount_error_mm, seed):
     for b in d["beacons"]:
         for k in ("x_mm", "y_mm", "z_mm"):
             b[k] = float(b[k] + rng.uniform(-mount_error_mm, mount_error_mm))
-    return calibration.site_mod.from_dict(d)
+    return site_mod.from_dict(d)
 
 
 def _stats(values, ok):

@@ -97,10 +97,11 @@ class World:
         self._renders = {}  # emitter resonance -> (BurstResponse, samples rendered, e^(p k ts))
         self._f_tx = dict((bid, float(f_tx.get(bid, p["f_tx_hz"]))) for bid in self.beacons)
         for f in set(self._f_tx.values()) | {p["f_tx_hz"]}:
-            self._render(f)  # now: a capture timing the burst does not fit is an error here
+            self.response(f)  # a capture the burst does not fit raises here, at construction
 
-    def _render(self, f_tx_hz):
-        """The burst response through an emitter at f_tx_hz, with what frames() needs of it."""
+    def response(self, f_tx_hz):
+        """(BurstResponse, samples rendered per path, e^(p_k ts j) for j < that) of the burst
+        through an emitter at f_tx_hz: what frames() renders each path with, made once."""
         got = self._renders.get(f_tx_hz)
         if got is None:
             p = self.params
@@ -154,7 +155,7 @@ class World:
         amp, delay = self.path_amplitudes(self.trace(beacon_id, tags))
         emit = (p["latency_us"] + p["jitter_us"] * self.rng.standard_normal(m)) * 1e-6
         arrive = emit[:, None] + delay - p["t0_us"] * 1e-6  # seconds after sample 0
-        resp, span, z = self._render(self._f_tx[beacon_id])
+        resp, span, z = self.response(self._f_tx[beacon_id])
         burst_n = int(round(resp.burst_s / ts))
         # noise first, straight into the buffer
         x = _normal_table()[self.rng.integers(0, 65536, (m, n), dtype=np.uint16)]
