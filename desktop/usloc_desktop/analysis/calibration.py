@@ -74,9 +74,11 @@ def _circular_mean(ang, per):
 def phase_offsets(caps, pipeline, min_snr_db=CAPTURE_DEFAULTS["phase_min_snr_db"]):
     """The phase modes' shape constant (samples): where the phase onset sits against the coarse
     estimate, for this system's transducers, as the circular mean over the steady (high-SNR)
-    captures; and {beacon id: its own minus that, within half a period}: real transducer pairs
-    differ in resonance, and 0.5 kHz moves the constant by ~1.2 samples, most of the quarter
-    period one global offset tolerates. Beacons with fewer than 10 such captures get none (0)."""
+    captures (min_snr_db: by default the capture's phase_min_snr_db, from which the phase
+    modes trust the coarse estimate to pick the period); and {beacon id: its own minus that,
+    within half a period}: real transducer pairs differ in resonance, and 0.5 kHz moves the
+    constant by ~1.2 samples, most of the quarter period one global offset tolerates. Beacons
+    with fewer than 10 such captures get none (0)."""
     by_beacon, per = _phase_angles(caps, pipeline, min_snr_db)
     ang = [v for b in by_beacon.values() for v in b]
     if len(ang) < 10:
@@ -131,12 +133,12 @@ def fit(rows):
 
 def survey(world, site, pipeline, repeats=30):
     """The beacons as mounted, measured: the tag on the site's grid points (marked on the floor,
-    so known), each beacon ranged `repeats` times from every point its beam covers (at the
-    beam edges a track takes ~20 triggers to settle its period: 10 left some surveys 7 mm
-    off, 30 within 0.6 mm, seeds 3-5), the median taken, and the beacon found by
-    multilateration from those points (usloc.solve with the roles swapped: the points are the
-    anchors, the beacon lies on their -z side). site must be range-calibrated already. Returns
-    {beacon_id: (x, y, z) mm} for the beacons heard from 4 points or more."""
+    so known), each beacon ranged `repeats` times from every point its beam covers (enough for
+    a cold track to settle its period at the beam edges, ~20 triggers: docs/twin.md), the
+    median taken, and the beacon found by multilateration from those points (usloc.solve with
+    the roles swapped: the points are the anchors, the beacon lies on their -z side). site must
+    be range-calibrated already. Returns {beacon_id: (x, y, z) mm} for the beacons heard from 4
+    points or more."""
     out = {}
     z = site.plane_z_mm
     for b in site.beacons:

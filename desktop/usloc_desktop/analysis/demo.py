@@ -32,7 +32,7 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
     world's truth, which the tag cannot know)."""
     ids = site.ids()
     tracks = site.tracks()
-    half_mm = world.sound_mps / world.params["f_hz"] * 500.0
+    half_mm = world.sound_mps / world.params["f_hz"] * 500.0  # half a period: c / f / 2, in mm
     stats = {} if stats is None else stats
     stats.update(ranges=0, locked=0, settled=0, off_period=0)
     t = 0.0

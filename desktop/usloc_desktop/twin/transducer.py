@@ -57,9 +57,9 @@ class BurstResponse:
         """How long after the burst ends the ring-down may stay above rel of the steady state.
         After the switch-off the drive's terms cancel (whole periods) and the resonators' modes
         ring: sum_k R_k (e^(p_k Tb) - 1) e^(p_k t), t from the end of the burst; its modulus is
-        at most C e^(-decay t) with C = sum_k |R_k (e^(p_k Tb) - 1)| (15.7 for the defaults: the
-        two resonators' residues are 7.5 and 8.5, of opposite sign), so C, not 1, sets the time:
-        1.62 ms for 1e-4 (log(1/rel) alone gave 1.25 ms, a cut at 5.7e-4)."""
+        at most C e^(-decay t) with C = sum_k |R_k (e^(p_k Tb) - 1)|, so
+        t = log(C / (rel * steady)) / decay. C, not 1: with the world's Q (17, 15) the two
+        resonators' residues are 7.5 and 8.5, of opposite sign, C = 15.7, t = 1.62 ms for 1e-4."""
         drive = self.poles.real >= -1.0
         steady = float(np.sum(np.abs(self.residues[drive])))
         p, res = self.poles[~drive], self.residues[~drive]
