@@ -29,54 +29,82 @@ def locate(beacons, distances_mm, method="lsq", side=1, max_residual_mm=50.0, ma
     xyz = np.zeros((m, 3))
     ok = np.zeros(m, dtype=bool)
     fr = _frames(b, side) if n >= 3 else [None]
-    # rows the common path may answer: plausible ranges, every pair of spheres meeting
-    easy = np.all(np.isfinite(d) & (d > 0) & (d < solve.MAX_RANGE_MM * 1e-3), axis=1)
-    tol = max_residual_mm * 1e-3
-    for i in range(n):
-        for j in range(i + 1, n):
-            bij = np.linalg.norm(b[i] - b[j])
-            easy &= (np.abs(d[:, i] - d[:, j]) <= bij + tol) & (d[:, i] + d[:, j] >= bij - tol)
-    if method not in ("lsq", "three_frame") or n < 3 or any(f is None for f in fr):
-        easy[:] = False
-    if method == "three_frame" and n != 3:  # the core's three frames use the first three beacons
+    easy = _plausible(b, d, max_residual_mm * 1e-3)
+    if not _common_method(method, n, fr):
         easy[:] = False
     p = np.zeros((m, 3))
-    if easy.any() and method == "three_frame" and n == 3:
-        acc = np.zeros((m, 3))
-        for i, j, k, o, ex, ey, ez in fr:
-            x2 = (b[j] - o) @ ex
-            x3 = (b[k] - o) @ ex
-            y3 = (b[k] - o) @ ey
-            di, dj, dk = d[:, i], d[:, j], d[:, k]
-            x = ((di - dj) * (di + dj) + x2 * x2) / (2 * x2)
-            y = ((di - dk) * (di + dk) + x3 * x3 + y3 * y3 - 2 * x * x3) / (2 * y3)
-            rho = np.sqrt(x * x + y * y)
-            z2 = (di - rho) * (di + rho)
-            easy &= z2 >= 0
-            z = np.sqrt(np.maximum(z2, 0))
-            acc += o + x[:, None] * ex + y[:, None] * ey + z[:, None] * ez
-        p = acc / 3
+    if easy.any() and method == "three_frame":
+        p, real = _three_frame(b, d, fr)
+        easy &= real
     elif easy.any() and method == "lsq":
         rows = np.flatnonzero(easy)
         p[rows], conv = _lsq(b, d[rows], side, max_iter)
         easy[rows] = conv
     if easy.any():
-        # the core's GDOP needs the normal matrix's inverse at the fix: a singular one
-        # (the tag in the beacons' plane, or so far off that the directions coincide) is
-        # "degenerate"
-        easy &= ~_degenerate(_normal(b, p))
-        res = np.linalg.norm(p[:, None, :] - b[None], axis=2) - d
-        rms = np.sqrt(np.mean(res ** 2, axis=1)) * 1e3
-        easy &= np.isfinite(rms) & (rms <= max_residual_mm)
+        easy &= _acceptable(b, d, p, max_residual_mm)
         xyz[easy] = p[easy] * 1e3 + c
         ok[easy] = True
     for r in np.flatnonzero(~easy):  # everything off the common path: the core decides
-        f = solve.locate([tuple(v) for v in bm], [float(v) for v in d_mm[r]], method=method, side=side,
-                         max_residual_mm=max_residual_mm, max_iter=max_iter)
+        f = solve.locate([tuple(v) for v in bm], [float(v) for v in d_mm[r]], method=method,
+                         side=side, max_residual_mm=max_residual_mm, max_iter=max_iter)
         if f.ok:
             xyz[r] = f.xyz()
             ok[r] = True
     return xyz, ok
+
+
+def _plausible(b, d, tol):
+    """(M,) rows the common path may answer: plausible ranges d (M, n) m, and every pair of
+    spheres meeting within tol: |d_i - d_j| <= |b_i - b_j| + tol, d_i + d_j >= |b_i - b_j| - tol."""
+    n = d.shape[1]
+    easy = np.all(np.isfinite(d) & (d > 0) & (d < solve.MAX_RANGE_MM * 1e-3), axis=1)
+    for i in range(n):
+        for j in range(i + 1, n):
+            bij = np.linalg.norm(b[i] - b[j])
+            easy &= (np.abs(d[:, i] - d[:, j]) <= bij + tol) & (d[:, i] + d[:, j] >= bij - tol)
+    return easy
+
+
+def _common_method(method, n, fr):
+    """Whether the common path solves `method` for n beacons with frames fr: lsq, or
+    three_frame with exactly three beacons (the core's three frames use the first three)."""
+    if method not in ("lsq", "three_frame") or n < 3 or any(f is None for f in fr):
+        return False
+    return not (method == "three_frame" and n != 3)
+
+
+def _three_frame(b, d, fr):
+    """The core's three-frame trilateration on every row: (the mean of the three frames'
+    points (M, 3) m, (M,) whether each frame's z^2 >= 0: a real root). In a frame (o, ex, ey,
+    ez) with beacon j at (x2, 0, 0) and k at (x3, y3, 0):
+    x = (di^2 - dj^2 + x2^2) / 2 x2, y = (di^2 - dk^2 + x3^2 + y3^2 - 2 x x3) / 2 y3,
+    z = sqrt(di^2 - x^2 - y^2)."""
+    m = len(d)
+    acc = np.zeros((m, 3))
+    real = np.ones(m, dtype=bool)
+    for i, j, k, o, ex, ey, ez in fr:
+        x2 = (b[j] - o) @ ex
+        x3 = (b[k] - o) @ ex
+        y3 = (b[k] - o) @ ey
+        di, dj, dk = d[:, i], d[:, j], d[:, k]
+        x = ((di - dj) * (di + dj) + x2 * x2) / (2 * x2)
+        y = ((di - dk) * (di + dk) + x3 * x3 + y3 * y3 - 2 * x * x3) / (2 * y3)
+        rho = np.sqrt(x * x + y * y)
+        z2 = (di - rho) * (di + rho)
+        real &= z2 >= 0
+        z = np.sqrt(np.maximum(z2, 0))
+        acc += o + x[:, None] * ex + y[:, None] * ey + z[:, None] * ez
+    return acc / 3, real
+
+
+def _acceptable(b, d, p, max_residual_mm):
+    """(M,) the fixes p (M, 3) m the core would pass: the normal matrix invertible there (the
+    core's GDOP needs its inverse: a singular one, the tag in the beacons' plane or so far off
+    that the directions coincide, is "degenerate") and the rms residual within max_residual_mm."""
+    good = ~_degenerate(_normal(b, p))
+    res = np.linalg.norm(p[:, None, :] - b[None], axis=2) - d
+    rms = np.sqrt(np.mean(res ** 2, axis=1)) * 1e3
+    return good & np.isfinite(rms) & (rms <= max_residual_mm)
 
 
 def _normal(b, p):
