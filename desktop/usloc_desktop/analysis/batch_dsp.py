@@ -43,7 +43,7 @@ def _twiddles(window, bin):
 
 @functools.lru_cache(maxsize=8)
 def _tiled_twiddles(window, bin, n):
-    """The (cos, sin) tables repeated over n samples, int32 (the twiddle of sample m is m mod N)."""
+    """The (cos, sin) tables repeated over n samples, int32 (sample m's twiddle is m mod N)."""
     reps = -(-n // window)
     out = tuple(np.tile(np.array(tw, dtype=np.int32), reps)[:n] for tw in _twiddles(window, bin))
     for a in out:
@@ -148,7 +148,8 @@ class Spectrum:
             # modulo 2^32, and that sum is below 2^31 (as on the board): 3x less memory traffic
             cum = np.zeros((m, n + 1), dtype=np.int32)
             np.cumsum(x * tw, axis=1, dtype=np.int32, out=cum[:, 1:])
-            parts.append((cum[:, window:] - cum[:, :-window]).astype(np.int64))  # absolute phase, as usloc.dsp
+            # absolute phase, as usloc.dsp
+            parts.append((cum[:, window:] - cum[:, :-window]).astype(np.int64))
         self.re, self.im = parts
         bound = (window * (x.max(axis=1) - x.min(axis=1)).astype(np.int64) * (dsp.W + 2)) >> 1
         shift = np.zeros(m, dtype=np.int64)
@@ -181,7 +182,8 @@ class Spectrum:
         if refine not in dsp.REFINE:
             raise ValueError("refine: one of " + ", ".join(dsp.REFINE))
         if step < 1 or (step > 1 and refine != "none"):  # as usloc.dsp.Detector
-            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is refine='none')")
+            raise ValueError("refine needs step 1 "
+                             "(the paper's step-N/2 evaluation is refine='none')")
         mag2 = self.mag2
         m, nwin = mag2.shape
         last = nwin - 1
@@ -211,7 +213,8 @@ class Spectrum:
         if mode in (dsp.REFINE_PARABOLA, dsp.REFINE_PHASE):
             pm = np.clip(p - 1, 0, last)
             pp = np.clip(p + 1, 0, last)
-            q8 = np.where(inner, q8 + _vertex_q8(_isqrt(mag2[rows, pm]), _isqrt(peak2), _isqrt(mag2[rows, pp])), q8)
+            vertex = _vertex_q8(_isqrt(mag2[rows, pm]), _isqrt(peak2), _isqrt(mag2[rows, pp]))
+            q8 = np.where(inner, q8 + vertex, q8)
         elif mode in (dsp.REFINE_EDGE, dsp.REFINE_EDGE_PHASE):
             edge_q8 = int(edge_fraction * 256 + 0.5)
             level = (_isqrt(peak2) * edge_q8) >> 8
@@ -236,5 +239,6 @@ class Spectrum:
         code = np.where(snr2_q8 < min_q8, dsp.ARRIVAL_LOW_SNR,
                         np.where((p == lo) | (p + step > hi) | no_edge, dsp.ARRIVAL_EDGE,
                                  dsp.ARRIVAL_OK))
-        return Arrivals(window=nw, bin=self.bin, peak=p, index_q8=q8, coarse_q8=coarse_q8, fine_q8=fine_q8, peak2=peak2, floor2=floor2,
-                        snr2_q8=snr2_q8, shift=self.shift, code=code)
+        return Arrivals(window=nw, bin=self.bin, peak=p, index_q8=q8, coarse_q8=coarse_q8,
+                        fine_q8=fine_q8, peak2=peak2, floor2=floor2, snr2_q8=snr2_q8,
+                        shift=self.shift, code=code)

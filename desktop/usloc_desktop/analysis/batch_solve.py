@@ -55,7 +55,8 @@ def locate(beacons, distances_mm, method="lsq", side=1, max_residual_mm=50.0, ma
 
 def _plausible(b, d, tol):
     """(M,) rows the common path may answer: plausible ranges d (M, n) m, and every pair of
-    spheres meeting within tol: |d_i - d_j| <= |b_i - b_j| + tol, d_i + d_j >= |b_i - b_j| - tol."""
+    spheres meeting within tol: |d_i - d_j| <= |b_i - b_j| + tol and
+    d_i + d_j >= |b_i - b_j| - tol."""
     n = d.shape[1]
     easy = np.all(np.isfinite(d) & (d > 0) & (d < solve.MAX_RANGE_MM * 1e-3), axis=1)
     for i in range(n):
@@ -135,12 +136,16 @@ def _lsq(b, d, side, max_iter):
     v = b - b[0]
     off = np.linalg.norm(v - np.outer(v @ ex0, ex0), axis=1)
     k = int(np.flatnonzero(off == off.max())[0])
-    o, ex, ey, ez = (np.array(t) for t in ((b[0],) + solve.beacon_frame(tuple(b[0]), tuple(b[far]), tuple(b[k]), side)))
-    g = -(np.sum((d[:, :, None] - d[:, None, :]) * (d[:, :, None] + d[:, None, :]), axis=2)
-          - np.sum(np.sum(b * b, axis=1)[:, None] - np.sum(b * b, axis=1)[None, :], axis=1)) / (2 * n)
+    frame = solve.beacon_frame(tuple(b[0]), tuple(b[far]), tuple(b[k]), side)
+    o, ex, ey, ez = (np.array(t) for t in ((b[0],) + frame))
+    # g_i = -(sum_j (d_i^2 - d_j^2) - sum_j (|b_i|^2 - |b_j|^2)) / 2n
+    dd = (d[:, :, None] - d[:, None, :]) * (d[:, :, None] + d[:, None, :])
+    bb = np.sum(b * b, axis=1)
+    g = -(np.sum(dd, axis=2) - np.sum(bb[:, None] - bb[None, :], axis=1)) / (2 * n)
     uv = np.column_stack([b @ ex, b @ ey])
     a2 = uv.T @ uv
-    if abs(np.linalg.det(a2)) <= solve._DEGENERATE * np.trace(a2) ** 2:  # the core's _start: degenerate
+    # the core's _start: degenerate
+    if abs(np.linalg.det(a2)) <= solve._DEGENERATE * np.trace(a2) ** 2:
         return np.zeros((m, 3)), np.zeros(m, dtype=bool)
     u, vv = np.linalg.solve(a2, (g @ uv).T)
     du = u[:, None] - uv[:, 0]
@@ -161,7 +166,7 @@ def _lsq(b, d, side, max_iter):
         a[~conv] = np.eye(3)
         try:
             step = np.linalg.solve(a, -np.einsum("mni,mn->mi", jac, r)[:, :, None])[:, :, 0]
-        except np.linalg.LinAlgError:  # a singular row (tag in the beacons' plane): the core decides
+        except np.linalg.LinAlgError:  # a singular row (tag in the beacons' plane): the core's
             return p, np.zeros(m, dtype=bool)
         conv &= np.isfinite(step).all(axis=1)
         p = p + np.where(done[:, None] | ~conv[:, None], 0.0, step)

@@ -25,7 +25,8 @@ class CalibrationError(InputError):
 def raw_mm(site, index):
     """Eq. (1) at the site's speed of sound and capture timing, uncalibrated."""
     c = site.capture
-    return ranging.distance_mm(np.asarray(index, dtype=float), site.temp_c, site.rh, c["t0_us"], c["ts_us"])
+    return ranging.distance_mm(np.asarray(index, dtype=float), site.temp_c, site.rh,
+                               c["t0_us"], c["ts_us"])
 
 
 def captures(world, site, distances_mm=PAPER_SERIES_MM, repeats=20):
@@ -60,8 +61,9 @@ def _phase_angles(caps, pipeline, min_snr_db):
     per = None
     for bid, true, spectrum in caps:
         per = spectrum.window / spectrum.bin
-        a = spectrum.detect(step=1, refine=pipeline.refine, min_snr_db=min_snr_db, phase_offset=0.0,
-                            phase_min_snr_db=0.0, edge_fraction=pipeline.edge_fraction)
+        a = spectrum.detect(step=1, refine=pipeline.refine, min_snr_db=min_snr_db,
+                            phase_offset=0.0, phase_min_snr_db=0.0,
+                            edge_fraction=pipeline.edge_fraction)
         d = (a.index_q8 - a.coarse_q8)[a.ok] / 256.0
         by_beacon.setdefault(bid, []).extend(2 * np.pi * d / per)
     return by_beacon, per
@@ -82,7 +84,8 @@ def phase_offsets(caps, pipeline, min_snr_db=CAPTURE_DEFAULTS["phase_min_snr_db"
     by_beacon, per = _phase_angles(caps, pipeline, min_snr_db)
     ang = [v for b in by_beacon.values() for v in b]
     if len(ang) < 10:
-        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset" % min_snr_db)
+        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset"
+                               % min_snr_db)
     po = _circular_mean(ang, per)
     own = dict((bid, float((_circular_mean(a, per) - po + per / 2) % per - per / 2))
                for bid, a in sorted(by_beacon.items()) if len(a) >= 10)
@@ -107,7 +110,8 @@ def fit(rows):
         raise CalibrationError("need at least 2 measurements, got %d" % len(rows))
     for i, r in enumerate(rows):
         if not all(np.isfinite(float(v)) for v in r[:3]):
-            raise CalibrationError("row %d (beacon %s, true %s, raw %s): not a finite number" % ((i + 1,) + tuple(r[:3])))
+            raise CalibrationError("row %d (beacon %s, true %s, raw %s): not a finite number"
+                                   % ((i + 1,) + tuple(r[:3])))
     ids = np.array([r[0] for r in rows])
     true = np.array([r[1] for r in rows], dtype=float)
     raw = np.array([r[2] for r in rows], dtype=float)
@@ -142,11 +146,13 @@ def survey(world, site, pipeline, repeats=30):
     out = {}
     z = site.plane_z_mm
     for b in site.beacons:
-        pts = [(x, y, z) for _, x, y in site.grid if coverage.covers(b.xyz(), (x, y, z), site.beam_half_angle_deg)]
+        pts = [(x, y, z) for _, x, y in site.grid
+               if coverage.covers(b.xyz(), (x, y, z), site.beam_half_angle_deg)]
         used = []
         dist = []
         for p in pts:
-            a = pipeline.arrivals(pipeline.spectrum(world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))), b.id)
+            frames = world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))
+            a = pipeline.arrivals(pipeline.spectrum(frames), b.id)
             if a.ok.sum() * 2 >= repeats:
                 used.append(p)
                 # the median: the track's first arrivals at the beam edge may be a period off
@@ -163,11 +169,11 @@ def apply(site, cal, pipeline=None):
     surveyed positions when cal has them), and the pipeline's refinement and phase offset in
     its capture parameters when given."""
     d = site.to_dict()
+    # a range fit alone (from a CSV) keeps the site's phase offsets
+    phase = cal.get("beacon_phase_offset", site.calibration["beacon_phase_offset"])
     d["calibration"] = {"scale": cal["scale"], "offset_mm": cal["offset_mm"],
-                        "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items()),
-                        # a range fit alone (from a CSV) keeps the site's phase offsets
-                        "beacon_phase_offset": dict((str(k), v) for k, v in cal.get(
-                            "beacon_phase_offset", site.calibration["beacon_phase_offset"]).items())}
+                        "beacon_offset_mm": _keyed_by_str(cal["beacon_offset_mm"]),
+                        "beacon_phase_offset": _keyed_by_str(phase)}
     for b in d["beacons"]:
         xyz = cal.get("beacons", {}).get(b["id"])
         if xyz is not None:
@@ -179,6 +185,11 @@ def apply(site, cal, pipeline=None):
         # must read them the same way (any refinement shifts the arrival, ~-14 mm for "edge")
         d["capture"].update(refine="none", step=1)
     return site_mod.from_dict(d)
+
+
+def _keyed_by_str(per_beacon):
+    """{beacon id: value} keyed by the ids as strings, as a site file keys them."""
+    return dict((str(k), v) for k, v in per_beacon.items())
 
 
 def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):

@@ -54,9 +54,27 @@ def _point_stats(d, ok, xyz, good, truth, true_d):
     xm, xs = _stats(xyz, good)
     err = xyz[good] - truth
     return {"dist_mean_mm": dm, "dist_std_mm": ds, "range_ok_frac": ok.mean(axis=0).tolist(),
-            "dist_err_mm": de, "xyz_mean_mm": xm, "xyz_std_mm": xs, "fix_ok_frac": float(good.mean()),
-            "rms_err_mm": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else None,
-            "rms_err_xy_mm": float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))) if len(err) else None}
+            "dist_err_mm": de, "xyz_mean_mm": xm, "xyz_std_mm": xs,
+            "fix_ok_frac": float(good.mean()), "rms_err_mm": _rms(err),
+            "rms_err_xy_mm": _rms(err[:, :2])}
+
+
+def _rms(err):
+    """sqrt(mean over the rows of |err|^2); None for no rows."""
+    return float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else None
+
+
+def _spectra(world, site, tag, repeats):
+    """{beacon id: Spectrum of `repeats` triggers at tag (3,) mm}, the site's window and bin."""
+    cap = site.capture
+    return dict((bid, Spectrum(world.frames(bid, np.repeat(tag[None], repeats, axis=0)),
+                               window=cap["window"], bin=cap["bin"])) for bid in site.ids())
+
+
+def _surveys(pl, survey):
+    """Whether pipeline pl's calibration surveys the beacons from the grid: usloc's when asked
+    (survey); the paper's calibration did not."""
+    return survey and pl.name == "usloc"
 
 
 def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibrate=True,
@@ -75,18 +93,19 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
     if transducer_spread_hz:
         rng = np.random.default_rng(seed + 104729)
         f0 = params.get("f_tx_hz", DEFAULTS["f_tx_hz"])
+        spread = transducer_spread_hz
         params.setdefault("beacon_f_tx_hz", dict(
-            (b.id, float(f0 + rng.uniform(-transducer_spread_hz, transducer_spread_hz))) for b in site.beacons))
+            (b.id, float(f0 + rng.uniform(-spread, spread))) for b in site.beacons))
     world = World(built, seed=seed, **params)
-    # the detectors as the tag runs them with this site (window, bin, SNR thresholds, edge fraction)
+    # the detectors as the tag runs them with this site (window, bin, SNR thresholds, edge
+    # fraction)
     pipes = [pipelines.paper(reading=reading, capture=site.capture),
              pipelines.usloc(refine=refine, track=track, capture=site.capture)]
     sites = {}
     cal_out = {}
     for pl in pipes:
         if calibrate:
-            # usloc may also survey the beacons from the grid; the paper's calibration did not
-            cal = calibration.calibrate(world, site, pl, survey_beacons=survey and pl.name == "usloc")
+            cal = calibration.calibrate(world, site, pl, survey_beacons=_surveys(pl, survey))
             sites[pl.name] = calibration.apply(site, cal)
             cal_out[pl.name] = cal
         else:
@@ -99,8 +118,7 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
     it = progress(grid) if progress else grid
     for name, x, y in it:
         truth = np.array([x, y, z])
-        spectra = dict((bid, Spectrum(world.frames(bid, np.repeat(truth[None], repeats, axis=0)),
-                                      window=site.capture["window"], bin=site.capture["bin"])) for bid in ids)
+        spectra = _spectra(world, site, truth, repeats)
         true_d = [world.true_distance_mm(bid, truth) for bid in ids]
         row = {"name": name, "x_mm": x, "y_mm": y, "z_mm": z,
                "beacons": coverage.covering(site, (x, y, z)), "true_mm": true_d}
@@ -122,11 +140,12 @@ def run(site, repeats=100, seed=0, mount_error_mm=0.0, temp_error_c=0.0, calibra
                 cloud[pl.name] = xyz[good, :2].round(2).tolist()
         points.append(row)
     return {"site": site.name, "beacons": site.to_dict()["beacons"],
-            "beacons_as_built": built.to_dict()["beacons"], "repeats": repeats, "seed": seed, "mount_error_mm": mount_error_mm,
+            "beacons_as_built": built.to_dict()["beacons"], "repeats": repeats, "seed": seed,
+            "mount_error_mm": mount_error_mm,
             "temp_error_c": temp_error_c, "transducer_spread_hz": transducer_spread_hz,
             "world": _world_summary(world),
             "pipelines": dict((pl.name, dict(pl.describe(), calibrated=bool(calibrate),
-                                             surveyed=bool(calibrate and survey and pl.name == "usloc")))
+                                             surveyed=bool(calibrate and _surveys(pl, survey))))
                               for pl in pipes),
             "calibration": cal_out, "points": points, "cloud_C1": cloud,
             "summary": summary(points, [pl.name for pl in pipes])}

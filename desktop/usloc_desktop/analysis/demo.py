@@ -47,7 +47,8 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
             stats["locked"] += bool(trk is not None and trk.locked)
             stats["settled"] += tracks.settled
             d[0, j], ok[0, j] = site.distance_mm(bid, a.index), a.ok
-            stats["off_period"] += a.ok and abs(d[0, j] - world.true_distance_mm(bid, tag)) > half_mm
+            true_mm = world.true_distance_mm(bid, tag)  # the world's truth
+            stats["off_period"] += a.ok and abs(d[0, j] - true_mm) > half_mm
         t += len(ids) * BEACON_SLOT_S
         xyz, good = pipeline.locate(site, d, ok)
         yield t, np.array(path(t - BEACON_SLOT_S)), xyz[0], bool(good[0])

@@ -9,7 +9,8 @@ of it (reading="sample", the default). reading="literal" is the N/2 grid alone, 
 Positions: the paper's three-frame trilateration (eq. 6-23 derived from the coordinates).
 
 usloc: the sliding DFT at every window start, the core's sub-sample refinement, least squares.
-Both use usloc.dsp's integers and usloc.solve's fixes (through batch_dsp and batch_solve, checked equal)."""
+Both use usloc.dsp's integers and usloc.solve's fixes (through batch_dsp and batch_solve, checked
+equal)."""
 import math
 
 import numpy as np
@@ -63,8 +64,8 @@ class Pipeline:
     def describe(self):
         det = {"window": self.window, "bin": self.bin, "min_snr_db": self.min_snr_db}
         if self.name == "paper":
-            return dict(det, dsp="step %d, integer argmax (%s reading)" % (PAPER_STEP, self.reading),
-                        solve=self.method)
+            dsp = "step %d, integer argmax (%s reading)" % (PAPER_STEP, self.reading)
+            return dict(det, dsp=dsp, solve=self.method)
         return dict(det, dsp="step 1, refine %s" % self.refine, phase_offset=self.phase_offset,
                     edge_fraction=self.edge_fraction, phase_min_snr_db=self.phase_min_snr_db,
                     track=self.track, solve=self.method)
@@ -111,7 +112,8 @@ class Pipeline:
     def ranges(self, site, beacon_id, frames):
         """(distances_mm, ok, settled) arrays for frames (M, n) of one beacon (or their
         Spectrum), by the site's conversion; settled: ok, and the track sure of the period."""
-        a = self.arrivals(frames if isinstance(frames, Spectrum) else self.spectrum(frames), beacon_id)
+        spectrum = frames if isinstance(frames, Spectrum) else self.spectrum(frames)
+        a = self.arrivals(spectrum, beacon_id)
         return np.asarray(site.distance_mm(beacon_id, a.index), dtype=float), a.ok, a.settled
 
     def locate(self, site, distances_mm, ok):
@@ -126,9 +128,11 @@ class Pipeline:
 
 def paper(capture=None, **kw):
     """capture: a site's capture parameters (Pipeline.configure)."""
-    return Pipeline("paper", "three_frame", reading=kw.get("reading", PAPER_READING), capture=capture)
+    return Pipeline("paper", "three_frame", reading=kw.get("reading", PAPER_READING),
+                    capture=capture)
 
 
 def usloc(refine=USLOC_REFINE, phase_offset=CAPTURE_DEFAULTS["phase_offset"], track=USLOC_TRACK,
           capture=None):
-    return Pipeline("usloc", "lsq", refine=refine, phase_offset=phase_offset, track=track, capture=capture)
+    return Pipeline("usloc", "lsq", refine=refine, phase_offset=phase_offset, track=track,
+                    capture=capture)

@@ -34,7 +34,8 @@ def grid_coverage(site):
 def reach_mm(ceiling_mm, tag_height_mm, half_angle_deg=35.0):
     drop = ceiling_mm - tag_height_mm
     if drop <= 0:
-        raise PlanError("the tag (%g mm) must be below the ceiling (%g mm)" % (tag_height_mm, ceiling_mm))
+        raise PlanError("the tag (%g mm) must be below the ceiling (%g mm)"
+                        % (tag_height_mm, ceiling_mm))
     return drop * math.tan(math.radians(half_angle_deg))
 
 
@@ -50,7 +51,8 @@ def room_layout(width_mm, length_mm, ceiling_mm, tag_height_mm, half_angle_deg=3
         raise PlanError("side %g mm exceeds the beam's reach %.0f mm" % (side, r))
     row = side * math.sqrt(3) / 2
     if width_mm < side or length_mm < row:
-        raise PlanError("room %gx%g mm is too small for one triangle (side %.0f mm, height %.0f mm)"
+        raise PlanError("room %gx%g mm is too small for one triangle "
+                        "(side %.0f mm, height %.0f mm)"
                         % (width_mm, length_mm, side, row))
     nrows = int(math.ceil(length_mm / row)) + 1
     ncols = int(math.ceil(width_mm / side)) + 1
@@ -65,7 +67,8 @@ def room_layout(width_mm, length_mm, ceiling_mm, tag_height_mm, half_angle_deg=3
             if -side / 2 <= x <= width_mm + side / 2:
                 beacons.append((x, y0 + i * row))
     if len(beacons) > MAX_BEACONS:
-        raise PlanError("%d beacons (side %.0f mm): more than %d to plan" % (len(beacons), side, MAX_BEACONS))
+        raise PlanError("%d beacons (side %.0f mm): more than %d to plan"
+                        % (len(beacons), side, MAX_BEACONS))
     cell_mm = max(cell_mm, math.sqrt(width_mm * length_mm / MAX_CELLS))  # big rooms: coarser cells
     xs = np.arange(cell_mm / 2, width_mm, cell_mm)
     ys = np.arange(cell_mm / 2, length_mm, cell_mm)

@@ -47,7 +47,8 @@ def absorption_db_per_m(f_hz, temp_c, rh, p_kpa=P_REF_KPA):
     c = -6.8346 * (T01_K / t) ** 1.261 + 4.6151  # Annex B: log10(psat / pr)
     h = rh * 10.0 ** c / pa  # molar concentration of water vapour, %
     fr_o = pa * (24.0 + 4.04e4 * h * (0.02 + h) / (0.391 + h))
-    fr_n = pa * (t / T0_K) ** -0.5 * (9.0 + 280.0 * h * np.exp(-4.170 * ((t / T0_K) ** (-1.0 / 3.0) - 1.0)))
+    fr_n = pa * (t / T0_K) ** -0.5 * (
+        9.0 + 280.0 * h * np.exp(-4.170 * ((t / T0_K) ** (-1.0 / 3.0) - 1.0)))
     f2 = f_hz * f_hz
     return 8.686 * f2 * (1.84e-11 / pa * (t / T0_K) ** 0.5 + (t / T0_K) ** -2.5 * (
         0.01275 * np.exp(-2239.1 / t) / (fr_o + f2 / fr_o)

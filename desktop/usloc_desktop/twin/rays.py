@@ -41,8 +41,9 @@ def blocked(a, b, boxes):
             hi = box.hi - _EPS_MM
             t1 = (lo - a) / d
             t2 = (hi - a) / d
-            tmin = np.where(d == 0, np.where((a > lo) & (a < hi), -np.inf, np.inf), np.minimum(t1, t2))
-            tmax = np.where(d == 0, np.where((a > lo) & (a < hi), np.inf, -np.inf), np.maximum(t1, t2))
+            inside = (a > lo) & (a < hi)  # where d == 0: the slab holds the whole line or none
+            tmin = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+            tmax = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
             enter = np.maximum(np.max(tmin, axis=1), 0.0)
             leave = np.minimum(np.min(tmax, axis=1), 1.0)
             hit |= enter < leave
@@ -74,7 +75,8 @@ class PathSet:
 
     def arrays(self):
         """(length_mm, cos_e, cos_r, gain) as (M, P) arrays."""
-        return tuple(np.stack(getattr(self, k), axis=1) for k in ("length_mm", "cos_e", "cos_r", "gain"))
+        return tuple(np.stack(getattr(self, k), axis=1)
+                     for k in ("length_mm", "cos_e", "cos_r", "gain"))
 
 
 def trace(beacon, tags, floor_z_mm=None, floor_gain=0.9, boxes=(), box_gain=0.7, block_gain=0.01):

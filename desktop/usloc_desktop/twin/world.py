@@ -33,7 +33,8 @@ DEFAULTS = {
     "temp_c": None, "rh": None, "p_kpa": air.P_REF_KPA,  # None: the site's environment
     "f_hz": 40e3, "periods": 20, "f_tx_hz": 40e3, "q_tx": 17.0, "f_rx_hz": 40e3, "q_rx": 15.0,
     "beacon_f_tx_hz": None,  # {beacon id: Hz}: emitters off f_tx_hz (real parts spread ~0.5 kHz)
-    "beam_half_angle_deg": None, "beam_level_db": -10.0,  # both transducers: -10 dB at the site's angle (35)
+    # both transducers: beam_level_db at the half-angle (None: the site's, 35 deg if none)
+    "beam_half_angle_deg": None, "beam_level_db": -10.0,
     "tx_back_db": -40.0, "rx_back_db": -30.0,  # rays from behind: ceiling mount, robot deck
     "amplitude_lsb_1m": 180.0,  # on-axis steady-state ADC amplitude at 1 m, no absorption
     "absorption": True,
@@ -84,16 +85,19 @@ class World:
         self.site = site
         self.rng = np.random.default_rng(seed)
         self.frames_rendered = 0  # every trigger rendered so far (the benchmarks count them)
-        self.beacons = dict((b.id, np.array([b.x_mm, b.y_mm, b.z_mm], dtype=float)) for b in site.beacons)
+        self.beacons = dict((b.id, np.array([b.x_mm, b.y_mm, b.z_mm], dtype=float))
+                            for b in site.beacons)
         self.boxes = [b if isinstance(b, rays.Box) else rays.Box(*b) for b in p["boxes"]]
         self.sound_mps = float(air.speed_of_sound(p["temp_c"], p["rh"], p["p_kpa"]))
-        self.alpha_db_per_m = float(air.absorption_db_per_m(p["f_hz"], p["temp_c"], p["rh"], p["p_kpa"])) \
-            if p["absorption"] else 0.0
+        self.alpha_db_per_m = (
+            float(air.absorption_db_per_m(p["f_hz"], p["temp_c"], p["rh"], p["p_kpa"]))
+            if p["absorption"] else 0.0)
         self._ka = transducer.piston_ka(p["beam_half_angle_deg"], p["beam_level_db"])
         f_tx = dict(p["beacon_f_tx_hz"] or {})
         unknown = set(f_tx) - set(self.beacons)
         if unknown:
-            raise WorldError("beacon_f_tx_hz: no beacon %s in the site" % ", ".join(map(str, sorted(unknown))))
+            raise WorldError("beacon_f_tx_hz: no beacon %s in the site"
+                             % ", ".join(map(str, sorted(unknown))))
         self._renders = {}  # emitter resonance -> (BurstResponse, samples rendered, e^(p k ts))
         self._f_tx = dict((bid, float(f_tx.get(bid, p["f_tx_hz"]))) for bid in self.beacons)
         for f in set(self._f_tx.values()) | {p["f_tx_hz"]}:
@@ -105,16 +109,18 @@ class World:
         got = self._renders.get(f_tx_hz)
         if got is None:
             p = self.params
-            resp = transducer.BurstResponse(p["f_hz"], p["periods"], f_tx_hz, p["q_tx"], p["f_rx_hz"], p["q_rx"])
+            resp = transducer.BurstResponse(p["f_hz"], p["periods"], f_tx_hz, p["q_tx"],
+                                            p["f_rx_hz"], p["q_rx"])
             ts = p["ts_us"] * 1e-6
             burst = resp.burst_s / ts
             if abs(burst - round(burst)) > 1e-9:
-                raise WorldError("capture.ts_us: the burst (%g us) must be a whole number of samples (ts %g us)"
-                                 % (resp.burst_s * 1e6, p["ts_us"]))
+                raise WorldError("capture.ts_us: the burst (%g us) must be a whole number of "
+                                 "samples (ts %g us)" % (resp.burst_s * 1e6, p["ts_us"]))
             # samples rendered per path: the burst plus its ring-down until it is below 1e-4 of
             # the steady state (0.018 LSB at 1 m)
             span = int(round(burst)) + int(math.ceil(resp.ring_s(1e-4) / ts)) + 1
-            got = self._renders[f_tx_hz] = (resp, span, np.exp(np.outer(resp.poles * ts, np.arange(span))))
+            z = np.exp(np.outer(resp.poles * ts, np.arange(span)))  # e^(p_k ts j)
+            got = self._renders[f_tx_hz] = (resp, span, z)
         return got
 
     def position(self, beacon_id):
@@ -139,7 +145,9 @@ class World:
         """(M, P) ADC amplitude (LSB, steady state) and delay after emission (s) of each path."""
         p = self.params
         length, cos_e, cos_r, gain = ps.arrays()
-        amp = (p["amplitude_lsb_1m"] * 1000.0 / length * 10 ** (-self.alpha_db_per_m * length * 1e-3 / 20.0)
+        # A(1 m) * (1 m / r) * 10^(-alpha r / 20) * D_tx(cos_e) * D_rx(cos_r) * path gain
+        amp = (p["amplitude_lsb_1m"] * 1000.0 / length
+               * 10 ** (-self.alpha_db_per_m * length * 1e-3 / 20.0)
                * transducer.directivity(cos_e, self._ka, 10 ** (p["tx_back_db"] / 20.0))
                * transducer.directivity(cos_r, self._ka, 10 ** (p["rx_back_db"] / 20.0)) * gain)
         return amp, length * 1e-3 / self.sound_mps
@@ -162,7 +170,8 @@ class World:
         x *= p["noise_lsb"]
         x += p["dc_lsb"]
         for j in range(amp.shape[1]):
-            rows = np.nonzero((amp[:, j] != 0) & (arrive[:, j] < n * ts) & (arrive[:, j] > -span * ts))[0]
+            rows = np.nonzero((amp[:, j] != 0) & (arrive[:, j] < n * ts)
+                              & (arrive[:, j] > -span * ts))[0]
             if not len(rows):
                 continue
             first = np.ceil(arrive[rows, j] / ts)  # first sample at or after the arrival
