@@ -36,11 +36,13 @@ def sizes(stdout):
     rows = {}
     for m in re.finditer(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+\d+\s+[0-9a-f]+\s+(\S+)$", stdout, re.M):
         rows[os.path.relpath(m.group(4))] = tuple(int(m.group(i)) for i in (1, 2, 3))
-    return {os.path.basename(os.path.dirname(k)) + "/" + os.path.basename(k): v for k, v in rows.items()}
+    return {os.path.basename(os.path.dirname(k)) + "/" + os.path.basename(k): v
+            for k, v in rows.items()}
 
 
 def run(build, name, *args):
-    p = subprocess.run([os.path.join(build[0], "host", name), *args], capture_output=True, text=True)
+    p = subprocess.run([os.path.join(build[0], "host", name), *args], capture_output=True,
+                       text=True)
     return p
 
 
@@ -100,7 +102,8 @@ def test_beacon_id_rebuilds_in_the_same_tree(tmp_path):
 def test_decoder_matches_every_shared_vector(build):
     with open(VECTORS) as f:
         vectors = json.load(f)
-    cases = [(v["hex"], "ok %d %d %d %d %d" % (v["network"], v["beacon"], v["sequence"], v["command"], v["arg"]))
+    cases = [(v["hex"], "ok %d %d %d %d %d" % (v["network"], v["beacon"], v["sequence"],
+                                               v["command"], v["arg"]))
              for v in vectors["valid"]]
     cases += [(v["hex"], "err " + v["why"]) for v in vectors["invalid"]]
     assert len(vectors["valid"]) >= 7 and len(vectors["invalid"]) >= 9
@@ -131,8 +134,8 @@ def test_host_unit(build, name, min_checks):
 def test_micropython_firmware_with_adccap(board):
     mpy = os.environ.get("MICROPY_DIR")
     if not mpy:
-        pytest.skip("MICROPY_DIR not set: the MicroPython firmware with adccap is built only against "
-                    "a MicroPython checkout (see firmware/README.md)")
+        pytest.skip("MICROPY_DIR not set: the MicroPython firmware with adccap is built only "
+                    "against a MicroPython checkout (see firmware/README.md)")
     build_dir = os.path.join(mpy, "ports", "stm32", "build-%s-usloc" % board)
     p = subprocess.run(["make", "-C", os.path.join(mpy, "ports", "stm32"), "-j2", "BOARD=" + board,
                         "BUILD=" + build_dir, "USER_C_MODULES=" + FIRMWARE],

@@ -82,11 +82,13 @@ def test_four_beacons_three_frame_as_the_core():
     beacons = [(0, 0, 0), (4000, 0, 300), (0, 3000, -200), (4000, 3000, 100)]
     rng = np.random.default_rng(3)
     pts = [(1000, 1000, 2500), (3500, 2900, 1800), (2000, 1500, 2600), (500, 2500, 2200)]
-    d = np.array([[math.dist(p, b) + rng.normal(0, 2.0) for b in beacons] for p in pts for _ in range(3)])
+    d = np.array([[math.dist(p, b) + rng.normal(0, 2.0) for b in beacons]
+                  for p in pts for _ in range(3)])
     # ranges from (near) the beacons' centroid: there the centroid's residual is small, so a
     # batch that answered the centroid would pass it as ok
     cen = np.mean(np.array(beacons, dtype=float), axis=0)
-    d = np.vstack([d, [[math.dist(cen + (dx, 0, 0), b) for b in beacons] for dx in (0.0, 5.0, 20.0)]])
+    d = np.vstack([d, [[math.dist(cen + (dx, 0, 0), b) for b in beacons]
+                       for dx in (0.0, 5.0, 20.0)]])
     fixes = _agree(beacons, d, "three_frame")
     assert all(f.ok for f in fixes[:12])
     # and they are fixes near the tag, not the beacons' centroid

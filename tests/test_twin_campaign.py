@@ -26,7 +26,8 @@ def test_noise_calibration_reproduces_paper_repeatability(camp):
     t1 = [_point(camp, n)["paper"]["dist_std_mm"][0] for n in UNDER_T1]
     t2 = [_point(camp, n)["paper"]["dist_std_mm"][1] for n in UNDER_T2]
     assert 1.6 <= min(t1 + t2) and max(t1 + t2) <= 3.2  # paper 2.13-3.66 under a beacon
-    edge = _point(camp, "D2")["paper"]["dist_std_mm"][0]  # paper: 6.99 mm, the worst inside T1's beam
+    # paper: 6.99 mm, the worst inside T1's beam
+    edge = _point(camp, "D2")["paper"]["dist_std_mm"][0]
     assert 4.0 <= edge <= 12.0
 
 
@@ -58,7 +59,8 @@ def test_fit_recovers_a_known_line():
     cal = calibration.fit(list(zip(ids, true, raw)))
     assert cal["scale"] == pytest.approx(0.99, abs=1e-3)
     got = {b: cal["offset_mm"] + cal["beacon_offset_mm"][b] for b in (1, 2, 3)}
-    assert got[1] == pytest.approx(40.0, abs=0.5) and got[2] - got[1] == pytest.approx(3.0, abs=1e-6)
+    assert got[1] == pytest.approx(40.0, abs=0.5)
+    assert got[2] - got[1] == pytest.approx(3.0, abs=1e-6)
 
 
 def test_usloc_pipeline_beats_the_paper_on_the_same_frames(camp):
@@ -94,7 +96,8 @@ def test_settled_fixes_are_free_of_period_slips(camp):
 def test_report_table_has_the_settled_column(camp):
     from usloc_desktop.report import paper_figures
     rows = dict((r[0], r[1:]) for r in paper_figures.table(camp))
-    assert rows["RMS 3-D error, valid points"][3] == "%.2f" % camp["summary"]["usloc"]["settled"]["rms_err_mm"]
+    settled = camp["summary"]["usloc"]["settled"]
+    assert rows["RMS 3-D error, valid points"][3] == "%.2f" % settled["rms_err_mm"]
     lo, hi = (float(v) for v in rows["z std, valid points"][3].split("-"))
     z = [p["usloc"]["settled"]["xyz_std_mm"][2] for p in camp["points"] if p["valid"]]
     assert (lo, hi) == (round(min(z), 2), round(max(z), 2))
@@ -118,7 +121,8 @@ def test_each_beacon_gets_its_own_phase_offset():
     want = [int(math.floor((pl.phase_offset + d[b]) * 256 + 0.5)) for b in (1, 2, 3)]
     assert [t.offset_q8 for t in s.tracks().tracks] == want
     # a range fit alone (usloc calibrate --csv) keeps them
-    again = calibration.apply(s, calibration.fit([(b, t, t + 1.0) for b in (1, 2, 3) for t in (1500.0, 3000.0)]))
+    fit = calibration.fit([(b, t, t + 1.0) for b in (1, 2, 3) for t in (1500.0, 3000.0)])
+    again = calibration.apply(s, fit)
     assert again.calibration["beacon_phase_offset"] == s.calibration["beacon_phase_offset"]
 
 
@@ -177,7 +181,8 @@ def test_fit_rejects_one_distance_per_beacon():
     # two distances each, but each beacon's raw reading stuck: the raw column lies in the
     # span of the beacon columns
     with pytest.raises(calibration.CalibrationError, match="two or more known distances"):
-        calibration.fit([(1, 1500.0, 1600.0), (1, 3000.0, 1600.0), (2, 1500.0, 1700.0), (2, 3000.0, 1700.0)])
+        calibration.fit([(1, 1500.0, 1600.0), (1, 3000.0, 1600.0), (2, 1500.0, 1700.0),
+                         (2, 3000.0, 1700.0)])
     cal = calibration.fit(rows + [(1, 3000.0, 3100.0), (2, 1500.0, 1610.0), (3, 2000.0, 2120.0)])
     assert cal["scale"] == pytest.approx(1.0) and cal["rms_mm"] == pytest.approx(0.0, abs=1e-9)
 
@@ -216,17 +221,20 @@ def test_campaign_runs_the_sites_detector():
     for m in (12.0, 40.0):
         s = _site(m)
         res = campaign.run(s, repeats=repeats, seed=6, calibrate=False, track=False)
-        assert res["pipelines"]["usloc"]["min_snr_db"] == m == res["pipelines"]["paper"]["min_snr_db"]
+        pipes = res["pipelines"]
+        assert pipes["usloc"]["min_snr_db"] == m == pipes["paper"]["min_snr_db"]
         world = World(s, seed=6)
-        det = dsp.Detector(refine="edge_phase", min_snr_db=m, edge_fraction=s.capture["edge_fraction"],
+        det = dsp.Detector(refine="edge_phase", min_snr_db=m,
+                           edge_fraction=s.capture["edge_fraction"],
                            phase_min_snr_db=s.capture["phase_min_snr_db"])
         codes = []
         for p in res["points"]:
             truth = np.array([p["x_mm"], p["y_mm"], p["z_mm"]])
             ok = []
             for j, bid in enumerate(s.ids()):
+                frames = world.frames(bid, np.repeat(truth[None], repeats, axis=0))
                 rs = [(r.code, r.index_q8 / 256.0) for r in
-                      (det.detect(f.tobytes()) for f in world.frames(bid, np.repeat(truth[None], repeats, axis=0)))]
+                      (det.detect(f.tobytes()) for f in frames)]
                 c = [code for code, _ in rs]
                 codes += c
                 ok.append(c.count(dsp.ARRIVAL_OK) / repeats)
@@ -237,7 +245,8 @@ def test_campaign_runs_the_sites_detector():
                     assert got == [None, None, None]
                     nones[m] = nones.get(m, 0) + 1
                 else:
-                    assert got == pytest.approx([np.mean(d), np.std(d, ddof=1), np.mean(d) - p["true_mm"][j]], abs=1e-9)
+                    want = [np.mean(d), np.std(d, ddof=1), np.mean(d) - p["true_mm"][j]]
+                    assert got == pytest.approx(want, abs=1e-9)
                     stats[m] = stats.get(m, 0) + 1
             assert p["usloc"]["range_ok_frac"] == ok
         low[m] = codes.count(dsp.ARRIVAL_LOW_SNR)
@@ -247,12 +256,15 @@ def test_campaign_runs_the_sites_detector():
 
 def test_survey_is_opt_in(camp):
     # default: calibrated on axis, beacons where the site says
-    assert camp["pipelines"]["usloc"]["surveyed"] is False and camp["pipelines"]["paper"]["surveyed"] is False
+    assert camp["pipelines"]["usloc"]["surveyed"] is False
+    assert camp["pipelines"]["paper"]["surveyed"] is False
     assert "beacons" not in camp["calibration"]["usloc"]
     site = preset("paper")
     res = campaign.run(site, repeats=3, seed=2, mount_error_mm=5.0, survey=True)
-    assert res["pipelines"]["usloc"]["surveyed"] is True and res["pipelines"]["paper"]["surveyed"] is False
+    assert res["pipelines"]["usloc"]["surveyed"] is True
+    assert res["pipelines"]["paper"]["surveyed"] is False
     got = res["calibration"]["usloc"]["beacons"]
     assert sorted(got) == site.ids() and "beacons" not in res["calibration"]["paper"]
     built = dict((b["id"], (b["x_mm"], b["y_mm"], b["z_mm"])) for b in res["beacons_as_built"])
-    assert max(np.linalg.norm(np.subtract(got[i], built[i])) for i in got) < 8.0  # a few mm: test_survey_finds...
+    # a few mm: test_survey_finds_the_beacons_as_mounted
+    assert max(np.linalg.norm(np.subtract(got[i], built[i])) for i in got) < 8.0

@@ -123,8 +123,10 @@ def test_air_absorption_at_40khz():
 
 
 def test_air_formulas_against_published_values():
-    assert air.absorption_db_per_m(1000.0, 20.0, 50.0) * 1e3 == pytest.approx(4.66, abs=0.02)  # ISO 9613-1 Table 1
-    assert air.speed_of_sound(20.0, 50.0) == pytest.approx(343.99, abs=0.05)  # NPL calculator (Cramer)
+    # ISO 9613-1 Table 1
+    assert air.absorption_db_per_m(1000.0, 20.0, 50.0) * 1e3 == pytest.approx(4.66, abs=0.02)
+    # NPL calculator (Cramer)
+    assert air.speed_of_sound(20.0, 50.0) == pytest.approx(343.99, abs=0.05)
     assert air.speed_of_sound(20.0, 0.0) == pytest.approx(dry_speed(20.0), rel=5e-4)
 
 
@@ -142,7 +144,8 @@ def test_nlos_path_is_longer_than_direct():
     tag = np.array([1500.0, 0.0, 2720.0])
     shelf = (600.0, -300.0, 1000.0, 900.0, 300.0, 2820.0)  # blocks the direct ray
     wall = (-1000.0, 600.0, 0.0, 3000.0, 700.0, 2820.0)  # its face y = 600 reflects
-    # loud enough that the reflection (35 deg off both axes, 0.7 reflection) is not lost to rounding
+    # loud enough that the reflection (35 deg off both axes, 0.7 reflection) is not lost to
+    # rounding
     los = peak_index(world().frame(1, tag))[0]
     nlos_w = world(boxes=[shelf, wall], amplitude_lsb_1m=3000.0)
     nlos = peak_index(nlos_w.frame(1, tag))[0]
@@ -167,14 +170,16 @@ def test_beam_width_is_the_sites(half_angle):
     def level_db(w, deg):
         a = math.radians(deg)
         on = peak_index(w.frame(1, (0.0, 0.0, r)))[1]
-        return 20 * math.log10(peak_index(w.frame(1, (r * math.sin(a), 0.0, r * math.cos(a))))[1] / on)
+        off = peak_index(w.frame(1, (r * math.sin(a), 0.0, r * math.cos(a))))[1]
+        return 20 * math.log10(off / on)
 
     p = dict(QUIET, amplitude_lsb_1m=250.0)
     w = World(site, seed=1, **p)
     # same range, so only the two patterns differ: -10 dB each at the site's half-angle
     assert level_db(w, half_angle) == pytest.approx(-20.0, abs=0.5)
     assert abs(level_db(w, 35.0) + 20.0) > 3.0  # not the 35 deg default
-    assert level_db(World(site, seed=1, beam_half_angle_deg=35.0, **p), 35.0) == pytest.approx(-20.0, abs=0.5)
+    w35 = World(site, seed=1, beam_half_angle_deg=35.0, **p)
+    assert level_db(w35, 35.0) == pytest.approx(-20.0, abs=0.5)
 
 
 def test_ring_down_cut_below_1e4_of_steady_state():
@@ -199,7 +204,8 @@ def test_an_emitter_off_resonance_moves_the_phase_against_the_envelope():
     w = World(site, seed=1, beacon_f_tx_hz={1: 39.5e3})
     pl = pipelines.usloc(track=False)
     caps = calibration.captures(w, site, repeats=20)
-    po = dict((b, calibration.phase_offsets([c for c in caps if c[0] == b], pl)[0]) for b in (1, 2, 3))
+    po = dict((b, calibration.phase_offsets([c for c in caps if c[0] == b], pl)[0])
+              for b in (1, 2, 3))
     assert po[1] - po[2] > 0.8 and abs(po[2] - po[3]) < 0.1
     with pytest.raises(WorldError, match="beacon_f_tx_hz"):
         World(site, beacon_f_tx_hz={9: 40e3})
@@ -220,11 +226,13 @@ def test_floor_echo_delay_and_level():
     extra_m = (echo_mm - tag[2]) * 1e-3
     # 145.3 samples; the half-rise onset of an 8-bit frame is good to ~0.25 sample (0.35 mm)
     assert (i_e - i_d) * TS * w.sound_mps * 1e3 == pytest.approx(extra_m * 1e3, abs=0.7)
-    expect = 0.9 * tag[2] / echo_mm * 10 ** (-air.absorption_db_per_m(40e3, 20.0, 50.0) * extra_m / 20)
+    alpha = air.absorption_db_per_m(40e3, 20.0, 50.0)
+    expect = 0.9 * tag[2] / echo_mm * 10 ** (-alpha * extra_m / 20)
     assert m_e / m_d == pytest.approx(expect, rel=0.02)  # 0.81
     # with the default robot-deck back gain (-30 dB) the echo is 30 dB weaker still
-    quiet = np.frombuffer(world(amplitude_lsb_1m=kw["amplitude_lsb_1m"]).frame(1, tag), dtype=np.uint8)
-    dflt = np.frombuffer(world(floor_z_mm=floor, amplitude_lsb_1m=kw["amplitude_lsb_1m"]).frame(1, tag),
+    loud = kw["amplitude_lsb_1m"]
+    quiet = np.frombuffer(world(amplitude_lsb_1m=loud).frame(1, tag), dtype=np.uint8)
+    dflt = np.frombuffer(world(floor_z_mm=floor, amplitude_lsb_1m=loud).frame(1, tag),
                          dtype=np.uint8)
     m_back = peak_index(dflt.astype(float) - quiet.astype(float))[1]
     assert 20 * math.log10(m_back / m_d / expect) == pytest.approx(-30.0, abs=1.0)  # a 2 LSB echo

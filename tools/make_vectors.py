@@ -16,8 +16,9 @@ OUT = os.path.join(os.path.dirname(__file__), "..", "tests", "vectors", "radio_t
 
 def main():
     valid = []
-    for net, beacon, seq, arg in [(0, 1, 0, 20), (0, 2, 1, 20), (0, 3, 2, 20), (7, 1, 0x1234, 20),
-                                  (255, 254, 0xFFFF, 64), (42, 17, 0x8000, 1), (1, 200, 0x00FF, 10)]:
+    for net, beacon, seq, arg in [(0, 1, 0, 20), (0, 2, 1, 20), (0, 3, 2, 20),
+                                  (7, 1, 0x1234, 20), (255, 254, 0xFFFF, 64),
+                                  (42, 17, 0x8000, 1), (1, 200, 0x00FF, 10)]:
         pkt = radio.encode(net, beacon, seq, radio.CMD_EMIT, arg)
         valid.append({"hex": pkt.hex(), "network": net, "beacon": beacon, "sequence": seq,
                       "command": radio.CMD_EMIT, "arg": arg})
@@ -31,14 +32,17 @@ def main():
     invalid.append({"hex": bad_crc.hex(), "why": "crc"})
     invalid.append({"hex": good[:7].hex(), "why": "length"})
     invalid.append({"hex": (good + b"\x00").hex(), "why": "length"})
-    for why, fields in [("command", (0, 1, 5, 0x02, 20)), ("arg", (0, 1, 5, radio.CMD_EMIT, 0)),
-                        ("arg", (0, 1, 5, radio.CMD_EMIT, 65)), ("beacon", (0, 0, 5, radio.CMD_EMIT, 20)),
+    for why, fields in [("command", (0, 1, 5, 0x02, 20)),
+                        ("arg", (0, 1, 5, radio.CMD_EMIT, 0)),
+                        ("arg", (0, 1, 5, radio.CMD_EMIT, 65)),
+                        ("beacon", (0, 0, 5, radio.CMD_EMIT, 20)),
                         ("beacon", (0, 255, 5, radio.CMD_EMIT, 20))]:
         invalid.append({"hex": bytes(radio.encode_into(bytearray(8), *fields)).hex(), "why": why})
     with open(OUT, "w") as f:
         json.dump({"spec": "docs/protocol.md", "valid": valid, "invalid": invalid}, f, indent=1)
         f.write("\n")
-    print("wrote %d valid, %d invalid vectors to %s" % (len(valid), len(invalid), os.path.normpath(OUT)))
+    print("wrote %d valid, %d invalid vectors to %s"
+          % (len(valid), len(invalid), os.path.normpath(OUT)))
 
 
 if __name__ == "__main__":
