@@ -12,6 +12,8 @@ import numpy as np
 from usloc import dsp
 from usloc.site import CAPTURE_DEFAULTS as _CAP
 
+# usloc.dsp's own limits (private there): (|Y| >> shift) <= _MAG2_LIMIT keeps the squared
+# magnitude < 2^30; the SNR power ratio x256 clips at _CLIP_Q8 (~63 dB)
 _MAG2_LIMIT = 32000
 _CLIP_Q8 = 1 << 29
 

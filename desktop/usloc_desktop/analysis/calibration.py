@@ -16,6 +16,7 @@ from .batch_dsp import Spectrum
 from ..errors import InputError
 
 PAPER_SERIES_MM = (1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 4400.0)
+REPEATS = 20  # triggers per beacon and distance of the on-axis series
 
 
 class CalibrationError(InputError):
@@ -29,7 +30,7 @@ def raw_mm(site, index):
                                c["t0_us"], c["ts_us"])
 
 
-def captures(world, site, distances_mm=PAPER_SERIES_MM, repeats=20):
+def captures(world, site, distances_mm=PAPER_SERIES_MM, repeats=REPEATS):
     """The twin's calibration captures on each beacon's axis: [(beacon_id, true_mm, Spectrum)]
     (Spectra with the site's window and bin)."""
     out = []
@@ -192,7 +193,7 @@ def _keyed_by_str(per_beacon):
     return dict((str(k), v) for k, v in per_beacon.items())
 
 
-def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
+def calibrate(world, site, pipeline, repeats=REPEATS, survey_beacons=False):
     """The whole twin calibration of a pipeline: its phase offset (phase modes), then the range
     fit on the same captures, then (survey_beacons) the beacons' mounted positions from the
     grid. Sets the pipeline's detector settings from the site's capture (Pipeline.configure),
