@@ -10,7 +10,10 @@ import math
 
 import numpy as np
 from usloc import dsp
+from usloc.site import CAPTURE_DEFAULTS as _CAP
 
+# usloc.dsp's own limits (private there): (|Y| >> shift) <= _MAG2_LIMIT keeps the squared
+# magnitude < 2^30; the SNR power ratio x256 clips at _CLIP_Q8 (~63 dB)
 _MAG2_LIMIT = 32000
 _CLIP_Q8 = 1 << 29
 
@@ -27,7 +30,7 @@ class Arrivals:
 
     @property
     def ok(self):
-        return self.code == 0
+        return self.code == dsp.ARRIVAL_OK
 
     @property
     def snr_db(self):
@@ -42,7 +45,7 @@ def _twiddles(window, bin):
 
 @functools.lru_cache(maxsize=8)
 def _tiled_twiddles(window, bin, n):
-    """The (cos, sin) tables repeated over n samples, int32 (the twiddle of sample m is m mod N)."""
+    """The (cos, sin) tables repeated over n samples, int32 (sample m's twiddle is m mod N)."""
     reps = -(-n // window)
     out = tuple(np.tile(np.array(tw, dtype=np.int32), reps)[:n] for tw in _twiddles(window, bin))
     for a in out:
@@ -137,7 +140,7 @@ class Spectrum:
     """The sliding bin of every window start of a batch of frames (M, n) uint8, computed once;
     detect() then runs any of the Detector's settings on it."""
 
-    def __init__(self, frames, window=125, bin=20):
+    def __init__(self, frames, window=_CAP["window"], bin=_CAP["bin"]):
         x = np.asarray(frames, dtype=np.int32)  # x * twiddle < 2^23: exact in int32
         m, n = x.shape
         self.n, self.window, self.bin = n, window, bin
@@ -147,7 +150,8 @@ class Spectrum:
             # modulo 2^32, and that sum is below 2^31 (as on the board): 3x less memory traffic
             cum = np.zeros((m, n + 1), dtype=np.int32)
             np.cumsum(x * tw, axis=1, dtype=np.int32, out=cum[:, 1:])
-            parts.append((cum[:, window:] - cum[:, :-window]).astype(np.int64))  # absolute phase, as usloc.dsp
+            # absolute phase, as usloc.dsp
+            parts.append((cum[:, window:] - cum[:, :-window]).astype(np.int64))
         self.re, self.im = parts
         bound = (window * (x.max(axis=1) - x.min(axis=1)).astype(np.int64) * (dsp.W + 2)) >> 1
         shift = np.zeros(m, dtype=np.int64)
@@ -172,13 +176,16 @@ class Spectrum:
         s = self._cum[rows, np.clip(hi, 0, None)] - self._cum[rows, np.clip(lo, 0, None)]
         return np.where(cnt > 0, s // np.maximum(cnt, 1), 0)
 
-    def detect(self, step=1, refine="parabola", min_snr_db=12.0, phase_offset=0.0, lo=0, hi=-1,
-               edge_fraction=0.75, phase_min_snr_db=30.0):
-        """Arrivals for every row; lo, hi: ints or per-row arrays (inclusive window starts)."""
+    def detect(self, step=_CAP["step"], refine=_CAP["refine"], min_snr_db=_CAP["min_snr_db"],
+               phase_offset=_CAP["phase_offset"], lo=0, hi=-1,
+               edge_fraction=_CAP["edge_fraction"], phase_min_snr_db=_CAP["phase_min_snr_db"]):
+        """Arrivals for every row; lo, hi: ints or per-row arrays (inclusive window starts).
+        The defaults are the site's capture defaults (usloc.site.CAPTURE_DEFAULTS)."""
         if refine not in dsp.REFINE:
             raise ValueError("refine: one of " + ", ".join(dsp.REFINE))
         if step < 1 or (step > 1 and refine != "none"):  # as usloc.dsp.Detector
-            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is refine='none')")
+            raise ValueError("refine needs step 1 "
+                             "(the paper's step-N/2 evaluation is refine='none')")
         mag2 = self.mag2
         m, nwin = mag2.shape
         last = nwin - 1
@@ -204,12 +211,13 @@ class Spectrum:
         q8 = p << 8
         mode = dsp.REFINE.index(refine)
         no_edge = np.zeros(m, dtype=bool)
-        inner = (lo < p) & (p < hi) if mode else np.zeros(m, dtype=bool)
-        if mode in (1, 2):
+        inner = (lo < p) & (p < hi) if mode != dsp.REFINE_NONE else np.zeros(m, dtype=bool)
+        if mode in (dsp.REFINE_PARABOLA, dsp.REFINE_PHASE):
             pm = np.clip(p - 1, 0, last)
             pp = np.clip(p + 1, 0, last)
-            q8 = np.where(inner, q8 + _vertex_q8(_isqrt(mag2[rows, pm]), _isqrt(peak2), _isqrt(mag2[rows, pp])), q8)
-        elif mode in (3, 4):
+            vertex = _vertex_q8(_isqrt(mag2[rows, pm]), _isqrt(peak2), _isqrt(mag2[rows, pp]))
+            q8 = np.where(inner, q8 + vertex, q8)
+        elif mode in (dsp.REFINE_EDGE, dsp.REFINE_EDGE_PHASE):
             edge_q8 = int(edge_fraction * 256 + 0.5)
             level = (_isqrt(peak2) * edge_q8) >> 8
             c = _edge_q8(mag2, p, lo, level)
@@ -218,7 +226,7 @@ class Spectrum:
             q8 = np.where(inner & found, c + nw * (256 - edge_q8), q8)
         coarse_q8 = q8
         fine_q8 = np.full(m, -1, dtype=np.int64)
-        if mode in (2, 4):
+        if mode in (dsp.REFINE_PHASE, dsp.REFINE_EDGE_PHASE):
             off_q8 = int(math.floor(phase_offset * 256 + 0.5))
             min_ph = min(int(256 * 10 ** (phase_min_snr_db / 10) + 0.5), _CLIP_Q8)
             atan_t = [int(math.atan(2.0 ** -i) / (2 * math.pi) * 65536 + 0.5) for i in range(16)]
@@ -230,6 +238,9 @@ class Spectrum:
             q8 = np.where(inner, np.where(use, fine + kk * per, q8 + off_q8), q8)
             fine_q8 = np.where(inner & use, fine, -1)
         min_q8 = int(256 * 10 ** (min_snr_db / 10) + 0.5)
-        code = np.where(snr2_q8 < min_q8, 1, np.where((p == lo) | (p + step > hi) | no_edge, 2, 0))
-        return Arrivals(window=nw, bin=self.bin, peak=p, index_q8=q8, coarse_q8=coarse_q8, fine_q8=fine_q8, peak2=peak2, floor2=floor2,
-                        snr2_q8=snr2_q8, shift=self.shift, code=code)
+        code = np.where(snr2_q8 < min_q8, dsp.ARRIVAL_LOW_SNR,
+                        np.where((p == lo) | (p + step > hi) | no_edge, dsp.ARRIVAL_EDGE,
+                                 dsp.ARRIVAL_OK))
+        return Arrivals(window=nw, bin=self.bin, peak=p, index_q8=q8, coarse_q8=coarse_q8,
+                        fine_q8=fine_q8, peak2=peak2, floor2=floor2, snr2_q8=snr2_q8,
+                        shift=self.shift, code=code)

@@ -9,11 +9,14 @@ import csv
 import numpy as np
 from usloc import coverage, ranging, solve
 from usloc import site as site_mod
+from usloc.site import CAPTURE_DEFAULTS
 
+from . import pipelines
 from .batch_dsp import Spectrum
 from ..errors import InputError
 
 PAPER_SERIES_MM = (1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 4400.0)
+REPEATS = 20  # triggers per beacon and distance of the on-axis series
 
 
 class CalibrationError(InputError):
@@ -23,10 +26,11 @@ class CalibrationError(InputError):
 def raw_mm(site, index):
     """Eq. (1) at the site's speed of sound and capture timing, uncalibrated."""
     c = site.capture
-    return ranging.distance_mm(np.asarray(index, dtype=float), site.temp_c, site.rh, c["t0_us"], c["ts_us"])
+    return ranging.distance_mm(np.asarray(index, dtype=float), site.temp_c, site.rh,
+                               c["t0_us"], c["ts_us"])
 
 
-def captures(world, site, distances_mm=PAPER_SERIES_MM, repeats=20):
+def captures(world, site, distances_mm=PAPER_SERIES_MM, repeats=REPEATS):
     """The twin's calibration captures on each beacon's axis: [(beacon_id, true_mm, Spectrum)]
     (Spectra with the site's window and bin)."""
     out = []
@@ -58,8 +62,9 @@ def _phase_angles(caps, pipeline, min_snr_db):
     per = None
     for bid, true, spectrum in caps:
         per = spectrum.window / spectrum.bin
-        a = spectrum.detect(step=1, refine=pipeline.refine, min_snr_db=min_snr_db, phase_offset=0.0,
-                            phase_min_snr_db=0.0, edge_fraction=pipeline.edge_fraction)
+        a = spectrum.detect(step=1, refine=pipeline.refine, min_snr_db=min_snr_db,
+                            phase_offset=0.0, phase_min_snr_db=0.0,
+                            edge_fraction=pipeline.edge_fraction)
         d = (a.index_q8 - a.coarse_q8)[a.ok] / 256.0
         by_beacon.setdefault(bid, []).extend(2 * np.pi * d / per)
     return by_beacon, per
@@ -69,16 +74,19 @@ def _circular_mean(ang, per):
     return float(per / (2 * np.pi) * np.arctan2(np.mean(np.sin(ang)), np.mean(np.cos(ang))))
 
 
-def phase_offsets(caps, pipeline, min_snr_db=30.0):
+def phase_offsets(caps, pipeline, min_snr_db=CAPTURE_DEFAULTS["phase_min_snr_db"]):
     """The phase modes' shape constant (samples): where the phase onset sits against the coarse
     estimate, for this system's transducers, as the circular mean over the steady (high-SNR)
-    captures; and {beacon id: its own minus that, within half a period}: real transducer pairs
-    differ in resonance, and 0.5 kHz moves the constant by ~1.2 samples, most of the quarter
-    period one global offset tolerates. Beacons with fewer than 10 such captures get none (0)."""
+    captures (min_snr_db: by default the capture's phase_min_snr_db, from which the phase
+    modes trust the coarse estimate to pick the period); and {beacon id: its own minus that,
+    within half a period}: real transducer pairs differ in resonance, and 0.5 kHz moves the
+    constant by ~1.2 samples, most of the quarter period one global offset tolerates. Beacons
+    with fewer than 10 such captures get none (0)."""
     by_beacon, per = _phase_angles(caps, pipeline, min_snr_db)
     ang = [v for b in by_beacon.values() for v in b]
     if len(ang) < 10:
-        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset" % min_snr_db)
+        raise CalibrationError("too few captures above %g dB SNR to fit the phase offset"
+                               % min_snr_db)
     po = _circular_mean(ang, per)
     own = dict((bid, float((_circular_mean(a, per) - po + per / 2) % per - per / 2))
                for bid, a in sorted(by_beacon.items()) if len(a) >= 10)
@@ -103,7 +111,8 @@ def fit(rows):
         raise CalibrationError("need at least 2 measurements, got %d" % len(rows))
     for i, r in enumerate(rows):
         if not all(np.isfinite(float(v)) for v in r[:3]):
-            raise CalibrationError("row %d (beacon %s, true %s, raw %s): not a finite number" % ((i + 1,) + tuple(r[:3])))
+            raise CalibrationError("row %d (beacon %s, true %s, raw %s): not a finite number"
+                                   % ((i + 1,) + tuple(r[:3])))
     ids = np.array([r[0] for r in rows])
     true = np.array([r[1] for r in rows], dtype=float)
     raw = np.array([r[2] for r in rows], dtype=float)
@@ -129,20 +138,22 @@ def fit(rows):
 
 def survey(world, site, pipeline, repeats=30):
     """The beacons as mounted, measured: the tag on the site's grid points (marked on the floor,
-    so known), each beacon ranged `repeats` times from every point its beam covers (at the
-    beam edges a track takes ~20 triggers to settle its period: 10 left some surveys 7 mm
-    off, 30 within 0.6 mm, seeds 3-5), the median taken, and the beacon found by
-    multilateration from those points (usloc.solve with the roles swapped: the points are the
-    anchors, the beacon lies on their -z side). site must be range-calibrated already. Returns
-    {beacon_id: (x, y, z) mm} for the beacons heard from 4 points or more."""
+    so known), each beacon ranged `repeats` times from every point its beam covers (enough for
+    a cold track to settle its period at the beam edges, ~20 triggers: docs/twin.md), the
+    median taken, and the beacon found by multilateration from those points (usloc.solve with
+    the roles swapped: the points are the anchors, the beacon lies on their -z side). site must
+    be range-calibrated already. Returns {beacon_id: (x, y, z) mm} for the beacons heard from 4
+    points or more."""
     out = {}
     z = site.plane_z_mm
     for b in site.beacons:
-        pts = [(x, y, z) for _, x, y in site.grid if coverage.covers(b.xyz(), (x, y, z), site.beam_half_angle_deg)]
+        pts = [(x, y, z) for _, x, y in site.grid
+               if coverage.covers(b.xyz(), (x, y, z), site.beam_half_angle_deg)]
         used = []
         dist = []
         for p in pts:
-            a = pipeline.arrivals(pipeline.spectrum(world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))), b.id)
+            frames = world.frames(b.id, np.repeat(np.array(p)[None], repeats, axis=0))
+            a = pipeline.arrivals(pipeline.spectrum(frames), b.id)
             if a.ok.sum() * 2 >= repeats:
                 used.append(p)
                 # the median: the track's first arrivals at the beam edge may be a period off
@@ -159,11 +170,11 @@ def apply(site, cal, pipeline=None):
     surveyed positions when cal has them), and the pipeline's refinement and phase offset in
     its capture parameters when given."""
     d = site.to_dict()
+    # a range fit alone (from a CSV) keeps the site's phase offsets
+    phase = cal.get("beacon_phase_offset", site.calibration["beacon_phase_offset"])
     d["calibration"] = {"scale": cal["scale"], "offset_mm": cal["offset_mm"],
-                        "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items()),
-                        # a range fit alone (from a CSV) keeps the site's phase offsets
-                        "beacon_phase_offset": dict((str(k), v) for k, v in cal.get(
-                            "beacon_phase_offset", site.calibration["beacon_phase_offset"]).items())}
+                        "beacon_offset_mm": _keyed_by_str(cal["beacon_offset_mm"]),
+                        "beacon_phase_offset": _keyed_by_str(phase)}
     for b in d["beacons"]:
         xyz = cal.get("beacons", {}).get(b["id"])
         if xyz is not None:
@@ -177,7 +188,12 @@ def apply(site, cal, pipeline=None):
     return site_mod.from_dict(d)
 
 
-def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
+def _keyed_by_str(per_beacon):
+    """{beacon id: value} keyed by the ids as strings, as a site file keys them."""
+    return dict((str(k), v) for k, v in per_beacon.items())
+
+
+def calibrate(world, site, pipeline, repeats=REPEATS, survey_beacons=False):
     """The whole twin calibration of a pipeline: its phase offset (phase modes), then the range
     fit on the same captures, then (survey_beacons) the beacons' mounted positions from the
     grid. Sets the pipeline's detector settings from the site's capture (Pipeline.configure),
@@ -185,7 +201,7 @@ def calibrate(world, site, pipeline, repeats=20, survey_beacons=False):
     + "beacons" when surveyed)."""
     pipeline.configure(site.capture)
     caps = captures(world, site, repeats=repeats)
-    if pipeline.refine in ("phase", "edge_phase"):
+    if pipeline.refine in pipelines.PHASE_REFINES:
         pipeline.phase_offset, pipeline.beacon_phase_offset = phase_offsets(caps, pipeline)
     cal = fit(series(caps, site, pipeline))
     cal["phase_offset"] = pipeline.phase_offset

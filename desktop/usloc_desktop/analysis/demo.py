@@ -32,7 +32,7 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
     world's truth, which the tag cannot know)."""
     ids = site.ids()
     tracks = site.tracks()
-    half_mm = world.sound_mps / world.params["f_hz"] * 500.0
+    half_mm = world.sound_mps / world.params["f_hz"] * 500.0  # half a period: c / f / 2, in mm
     stats = {} if stats is None else stats
     stats.update(ranges=0, locked=0, settled=0, off_period=0)
     t = 0.0
@@ -47,7 +47,8 @@ def fixes(world, site, pipeline, path, duration_s, stats=None):
             stats["locked"] += bool(trk is not None and trk.locked)
             stats["settled"] += tracks.settled
             d[0, j], ok[0, j] = site.distance_mm(bid, a.index), a.ok
-            stats["off_period"] += a.ok and abs(d[0, j] - world.true_distance_mm(bid, tag)) > half_mm
+            true_mm = world.true_distance_mm(bid, tag)  # the world's truth
+            stats["off_period"] += a.ok and abs(d[0, j] - true_mm) > half_mm
         t += len(ids) * BEACON_SLOT_S
         xyz, good = pipeline.locate(site, d, ok)
         yield t, np.array(path(t - BEACON_SLOT_S)), xyz[0], bool(good[0])

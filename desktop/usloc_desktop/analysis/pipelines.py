@@ -9,21 +9,30 @@ of it (reading="sample", the default). reading="literal" is the N/2 grid alone, 
 Positions: the paper's three-frame trilateration (eq. 6-23 derived from the coordinates).
 
 usloc: the sliding DFT at every window start, the core's sub-sample refinement, least squares.
-Both use usloc.dsp's integers and usloc.solve's fixes (through batch_dsp and batch_solve, checked equal)."""
+Both use usloc.dsp's integers and usloc.solve's fixes (through batch_dsp and batch_solve, checked
+equal)."""
 import math
 
 import numpy as np
 from usloc import track
+from usloc.site import CAPTURE_DEFAULTS
 
 from . import batch_solve
 from .batch_dsp import Spectrum
 
-PAPER_STEP = 62
+# The pipelines' own defaults; the detector's settings (window, bin, SNR thresholds, edge
+# fraction) are a site's capture parameters (usloc.site.CAPTURE_DEFAULTS, Pipeline.configure).
+PAPER_STEP = 62  # N/2: the paper's grid of window starts
+PAPER_READING = "sample"  # "sample" or "literal" (above)
+USLOC_REFINE = "edge_phase"
+USLOC_TRACK = True  # each beacon's arrivals in turn through a usloc.track.Track
+PHASE_REFINES = ("phase", "edge_phase")  # the refinements that use a phase offset
 
 
 class Pipeline:
-    def __init__(self, name, method, refine="none", reading="sample", phase_offset=0.0, min_snr_db=12.0,
-                 track=False, capture=None):
+    def __init__(self, name, method, refine="none", reading=PAPER_READING,
+                 phase_offset=CAPTURE_DEFAULTS["phase_offset"],
+                 min_snr_db=CAPTURE_DEFAULTS["min_snr_db"], track=False, capture=None):
         self.name = name
         self.track = track
         self.method = method
@@ -31,10 +40,10 @@ class Pipeline:
         self.reading = reading
         self.phase_offset = phase_offset
         self.beacon_phase_offset = {}  # {beacon id: samples} added to phase_offset (calibration)
-        self.window, self.bin = 125, 20
+        self.window, self.bin = CAPTURE_DEFAULTS["window"], CAPTURE_DEFAULTS["bin"]
         self.min_snr_db = min_snr_db
-        self.edge_fraction = 0.75
-        self.phase_min_snr_db = 30.0
+        self.edge_fraction = CAPTURE_DEFAULTS["edge_fraction"]
+        self.phase_min_snr_db = CAPTURE_DEFAULTS["phase_min_snr_db"]
         if capture is not None:
             self.configure(capture)
 
@@ -55,8 +64,8 @@ class Pipeline:
     def describe(self):
         det = {"window": self.window, "bin": self.bin, "min_snr_db": self.min_snr_db}
         if self.name == "paper":
-            return dict(det, dsp="step %d, integer argmax (%s reading)" % (PAPER_STEP, self.reading),
-                        solve=self.method)
+            dsp = "step %d, integer argmax (%s reading)" % (PAPER_STEP, self.reading)
+            return dict(det, dsp=dsp, solve=self.method)
         return dict(det, dsp="step 1, refine %s" % self.refine, phase_offset=self.phase_offset,
                     edge_fraction=self.edge_fraction, phase_min_snr_db=self.phase_min_snr_db,
                     track=self.track, solve=self.method)
@@ -68,7 +77,7 @@ class Pipeline:
         if (spectrum.window, spectrum.bin) != (self.window, self.bin):
             raise ValueError("spectrum window/bin %d/%d, pipeline %d/%d"
                              % (spectrum.window, spectrum.bin, self.window, self.bin))
-        tracked = self.track and self.refine in ("phase", "edge_phase")
+        tracked = self.track and self.refine in PHASE_REFINES
         po = self.phase_offset + self.beacon_phase_offset.get(beacon_id, 0.0)
         if self.name == "paper":
             a = spectrum.detect(step=PAPER_STEP, refine="none", min_snr_db=self.min_snr_db)
@@ -103,7 +112,8 @@ class Pipeline:
     def ranges(self, site, beacon_id, frames):
         """(distances_mm, ok, settled) arrays for frames (M, n) of one beacon (or their
         Spectrum), by the site's conversion; settled: ok, and the track sure of the period."""
-        a = self.arrivals(frames if isinstance(frames, Spectrum) else self.spectrum(frames), beacon_id)
+        spectrum = frames if isinstance(frames, Spectrum) else self.spectrum(frames)
+        a = self.arrivals(spectrum, beacon_id)
         return np.asarray(site.distance_mm(beacon_id, a.index), dtype=float), a.ok, a.settled
 
     def locate(self, site, distances_mm, ok):
@@ -118,8 +128,11 @@ class Pipeline:
 
 def paper(capture=None, **kw):
     """capture: a site's capture parameters (Pipeline.configure)."""
-    return Pipeline("paper", "three_frame", reading=kw.get("reading", "sample"), capture=capture)
+    return Pipeline("paper", "three_frame", reading=kw.get("reading", PAPER_READING),
+                    capture=capture)
 
 
-def usloc(refine="edge_phase", phase_offset=0.0, track=True, capture=None):
-    return Pipeline("usloc", "lsq", refine=refine, phase_offset=phase_offset, track=track, capture=capture)
+def usloc(refine=USLOC_REFINE, phase_offset=CAPTURE_DEFAULTS["phase_offset"], track=USLOC_TRACK,
+          capture=None):
+    return Pipeline("usloc", "lsq", refine=refine, phase_offset=phase_offset, track=track,
+                    capture=capture)

@@ -29,7 +29,7 @@ def water_mole_fraction(temp_c, rh, p_kpa=P_REF_KPA):
     return rh / 100.0 * f * psv / p_pa
 
 
-def speed_of_sound(temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA, co2=0.0004):
+def speed_of_sound(temp_c, rh, p_kpa=P_REF_KPA, co2=0.0004):
     """Speed of sound in m/s (Cramer 1993, valid 0-30 C, 60-110 kPa, up to 6 % water)."""
     a = _CRAMER
     t = temp_c
@@ -40,14 +40,15 @@ def speed_of_sound(temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA, co2=0.0004):
             + a[12] * xw * xw + a[13] * p * p + a[14] * co2 * co2 + a[15] * xw * p * co2)
 
 
-def absorption_db_per_m(f_hz=40e3, temp_c=20.0, rh=50.0, p_kpa=P_REF_KPA):
+def absorption_db_per_m(f_hz, temp_c, rh, p_kpa=P_REF_KPA):
     """Pure-tone atmospheric absorption coefficient in dB/m (ISO 9613-1 eq. 5)."""
     t = temp_c + 273.15
     pa = p_kpa / P_REF_KPA
     c = -6.8346 * (T01_K / t) ** 1.261 + 4.6151  # Annex B: log10(psat / pr)
     h = rh * 10.0 ** c / pa  # molar concentration of water vapour, %
     fr_o = pa * (24.0 + 4.04e4 * h * (0.02 + h) / (0.391 + h))
-    fr_n = pa * (t / T0_K) ** -0.5 * (9.0 + 280.0 * h * np.exp(-4.170 * ((t / T0_K) ** (-1.0 / 3.0) - 1.0)))
+    fr_n = pa * (t / T0_K) ** -0.5 * (
+        9.0 + 280.0 * h * np.exp(-4.170 * ((t / T0_K) ** (-1.0 / 3.0) - 1.0)))
     f2 = f_hz * f_hz
     return 8.686 * f2 * (1.84e-11 / pa * (t / T0_K) ** 0.5 + (t / T0_K) ** -2.5 * (
         0.01275 * np.exp(-2239.1 / t) / (fr_o + f2 / fr_o)
