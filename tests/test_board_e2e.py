@@ -8,9 +8,10 @@ import time
 import pytest
 import serial
 
-from usloc import radio, records, solve
+from usloc import radio, solve
 from usloc import site as sitemod
 from usloc_desktop.board import deploy as deploy_mod
+from usloc_desktop.board import stream
 from usloc_desktop.board.vboard import launch
 
 
@@ -18,7 +19,7 @@ def read_records(port, count, kinds=("fix",), timeout_s=30.0, parser=None, start
     """Records of the given kinds from the port until `count` of them, or the timeout.
     start=True: the app is started once the port is open (pyserial's open flushes what came
     before it, so a tag started first could lose its first records)."""
-    parser = parser or records.StreamParser()
+    parser = parser or stream.StreamParser()
     got = []
     end = time.monotonic() + timeout_s
     with serial.Serial(port, 115200, timeout=0.2) as s:
@@ -253,7 +254,7 @@ def test_the_tag_survives_its_world_going_away_and_resumes(vboard):
     site = sitemod.preset("paper")
     board, server = vboard(site, seed=11)
     deploy_mod.deploy(board.device, tag_options={"realtime": True}, log=lambda *_: None)
-    parser = records.StreamParser()
+    parser = stream.StreamParser()
     got, _ = read_records(board.device, 3, parser=parser)
     proc, resets = board.proc, board.resets
     server.close()  # the radio and ADC are gone: fixes fail, and so does hw.recover()

@@ -1,7 +1,6 @@
 """Output records: the text sentence and the Marvelmind stream, encoder (board) against decoder
 (desktop), against hand-written expectations and against the public Marvelmind client's formats."""
 import functools
-import os
 import random
 import struct
 import subprocess
@@ -10,6 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 from conftest import SHARED
 from usloc import records
+from usloc_desktop.board import stream
 
 IDS = [1, 2, 3]
 VALUES = [2720.25, 3001.5, 0.0]
@@ -45,7 +45,7 @@ def test_fix_sentence_is_the_documented_text():
 
 
 def test_fix_sentence_round_trips():
-    r = records.decode_sentence(sentence())
+    r = stream.decode_sentence(sentence())
     assert r == {"type": "fix", "t_ms": 123456, "seq": 7, "valid": True, "reason": "ok", "settled": True,
                  "x_mm": 900.25, "y_mm": -1.5, "z_mm": 2720.0, "residual_mm": 0.5,
                  "beacons": [{"id": 1, "distance_mm": 2720.25, "reason": "ok"},
@@ -67,7 +67,7 @@ def test_the_longest_sentence_fits_and_reads_back():
     n = enc.fix_sentence(2 ** 32 - 1, 65535, False, b"no_convergence", True, big, big, big, big, 16, [254] * 16,
                          [big] * 16, [None] * 16)
     assert n == records.TEXT_MAX == 491
-    rec = records.StreamParser().feed(bytes(enc.text_view(n)))[0]
+    rec = stream.StreamParser().feed(bytes(enc.text_view(n)))[0]
     assert (rec["t_ms"], rec["seq"], rec["x_mm"], rec["residual_mm"]) == (2 ** 32 - 1, 65535, -1.0e9, -1.0e9)
     assert [(b["id"], b["distance_mm"]) for b in rec["beacons"]] == [(254, -1.0e9)] * 16
 
@@ -78,7 +78,7 @@ def test_corrupted_sentences_are_rejected():
         bad = bytearray(good)
         bad[i] ^= 0x01
         try:
-            records.decode_sentence(bad)
+            stream.decode_sentence(bad)
         except ValueError as e:
             assert e.args[0] in ("checksum", "format")
         else:
@@ -88,7 +88,7 @@ def test_corrupted_sentences_are_rejected():
 def test_notice_escapes_framing_characters():
     enc = records.Encoder()
     n = enc.notice(5, b"WARN", "beacon 7: no answer $*\n, dropped")
-    r = records.decode_sentence(bytes(enc.text_view(n)))
+    r = stream.decode_sentence(bytes(enc.text_view(n)))
     assert r == {"type": "notice", "t_ms": 5, "level": "WARN", "message": "beacon 7: no answer ???, dropped"}
 
 
@@ -102,7 +102,7 @@ def test_marvelmind_position_reads_with_the_public_client_format():
     assert (t, x, y, z, flags, adr, angle) == (0x01020304, 900, -2, 2721, 0, 42, 0)
     assert crc == crc16_modbus_bitwise(pkt[:-2])
     n = enc.mm_position(1, False, 0.0, 0.0, 0.0)
-    assert records.decode_packet(enc.binary_view(n))["flags"] == 1
+    assert stream.decode_packet(enc.binary_view(n))["flags"] == 1
 
 
 def test_marvelmind_distances_read_with_the_public_client_format():
@@ -113,7 +113,7 @@ def test_marvelmind_distances_read_with_the_public_client_format():
     v = struct.unpack_from("<BBlxBlxBlxBlxLxxxH", pkt, 5)
     assert v[:10] == (42, 1, 2720, 2, 3002, 0, 0, 0, 0, 777)  # beacon 3 had no distance
     assert v[10] == crc16_modbus_bitwise(pkt[:-2])
-    assert records.decode_packet(pkt) == {"type": "mm_distances", "address": 42, "t_ms": 777,
+    assert stream.decode_packet(pkt) == {"type": "mm_distances", "address": 42, "t_ms": 777,
                                           "beacons": [{"id": 1, "distance_mm": 2720},
                                                       {"id": 2, "distance_mm": 3002}]}
 
@@ -126,7 +126,7 @@ def test_corrupted_packets_are_rejected():
             bad = bytearray(good)
             bad[i] ^= bit
             try:
-                records.decode_packet(bad)
+                stream.decode_packet(bad)
             except ValueError:
                 continue
             raise AssertionError("corruption at %d accepted" % i)
@@ -153,34 +153,34 @@ def _stream_of(rng, count):
 def test_parser_resynchronises_after_garbage_and_counts_bad_checksums():
     rng = random.Random(1)
     recs = _stream_of(rng, 30)
-    stream = bytearray(b"MicroPython v1.29 soft reboot\r\n>>> ")
+    data = bytearray(b"MicroPython v1.29 soft reboot\r\n>>> ")
     for k, r in enumerate(recs):
         if k == 9:  # a torn sentence with a valid record right behind it
             assert r[:1] == b"$"
-            stream += r[:20]
+            data += r[:20]
         if k == 21:  # a sentence with a flipped bit: skipped and counted
             assert r[:1] == b"$"
             bad = bytearray(r)
             bad[12] ^= 0x02
-            stream += bad
-        stream += r
+            data += bad
+        data += r
         # line noise between records ('$' and 0xFF left out so the counts below are exact)
-        stream += bytes(rng.choice(NOISE) for _ in range(rng.randrange(6)))
-    p = records.StreamParser()
+        data += bytes(rng.choice(NOISE) for _ in range(rng.randrange(6)))
+    p = stream.StreamParser()
     got = []
-    for i in range(0, len(stream), 7):  # dribbled in, as over a serial line
-        got += p.feed(bytes(stream[i:i + 7]))
+    for i in range(0, len(data), 7):  # dribbled in, as over a serial line
+        got += p.feed(bytes(data[i:i + 7]))
     assert [g["t_ms"] for g in got] == list(range(30))
     assert p.bad_checksum == 2 and p.bad_format == 0  # the torn record and the flipped bit
     # every byte outside the valid records, exactly once: chatter, noise, both rejected copies
-    assert p.garbage_bytes == len(stream) - sum(len(r) for r in recs)
+    assert p.garbage_bytes == len(data) - sum(len(r) for r in recs)
 
 
 def test_a_packet_ending_in_0xff_is_not_garbage():
     enc = records.Encoder()
     t = next(t for t in range(1000) if enc.binary[enc.mm_position(t, True, 1.0, 2.0, 3.0) - 1] == 0xFF)
     pkt = bytes(enc.binary_view(enc.mm_position(t, True, 1.0, 2.0, 3.0)))
-    p = records.StreamParser()
+    p = stream.StreamParser()
     assert [r["t_ms"] for r in p.feed(pkt)] == [t]
     assert p.garbage_bytes == 0
     assert p.feed(b"ab") == [] and p.garbage_bytes == 2
@@ -192,12 +192,12 @@ def test_parser_never_raises_on_random_bytes_and_recovers_what_follows(noise, sp
     recs = _stream_of(random.Random(len(noise)), 6)
     # a record cut short by the noise cannot be told from noise; end noise with a line break so a
     # '$' in it does not swallow the first record
-    stream = noise + b"\r\n" + b"".join(recs)
-    p = records.StreamParser()
+    data = noise + b"\r\n" + b"".join(recs)
+    p = stream.StreamParser()
     got = []
-    for i in range(0, len(stream), split):
-        got += p.feed(stream[i:i + split])
-    want = [records.decode_sentence(r) if r[:1] == b"$" else records.decode_packet(r) for r in recs]
+    for i in range(0, len(data), split):
+        got += p.feed(data[i:i + split])
+    want = [stream.decode_sentence(r) if r[:1] == b"$" else stream.decode_packet(r) for r in recs]
     assert got[-6:] == want
     assert p.bad_checksum + p.bad_format <= len(noise) + 2
 

@@ -1,6 +1,6 @@
 """Read a tag's record stream: validate, log, plot; survive unplugging and resets.
 
-The port is read with pyserial; records.StreamParser keeps only records whose checksum holds
+The port is read with pyserial; stream.StreamParser keeps only records whose checksum holds
 (the rest is counted) and finds the next record after any garbage. Every record goes to the log
 at once and the log is flushed per record, so an unplug, a reset or a crash of the monitor loses
 nothing already received. After the port goes away the monitor reopens it by name until it
@@ -10,7 +10,7 @@ import json
 import threading
 import time
 
-from usloc import records
+from . import stream
 
 CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "settled", "x_mm", "y_mm", "z_mm",
               "residual_mm", "beacons", "level", "message")
@@ -84,7 +84,7 @@ class Monitor:
         self.log = log
         self.on_record = on_record
         self.baud = baud
-        self.parser = records.StreamParser()
+        self.parser = stream.StreamParser()
         self.received = 0
         self.reconnects = 0
         self.stop = False

@@ -1,0 +1,153 @@
+"""Reading the tag's output records on the host (spec: docs/protocol.md "Output records").
+
+The board writes them with usloc.records.Encoder; this is the other end, and it runs on CPython
+only, so the board does not carry it. `StreamParser` takes arbitrary bytes (REPL chatter, line
+noise, both wire forms interleaved) and returns the valid records, counting what it rejected;
+`decode_sentence` and `decode_packet` read one record. Formats, checksums and constants are the
+board's own (usloc.records)."""
+import struct
+
+from usloc.records import (MM_CODE_DISTANCES, MM_CODE_POSITION, MM_DISTANCES_FMT,
+                           MM_DISTANCES_LEN, MM_FLAG_UNAVAILABLE, MM_POSITION_FMT,
+                           MM_POSITION_LEN, TEXT_MAX, crc16_modbus, nmea_checksum)
+
+
+def _parse_fix(fields):
+    """Fields of a $USLOC sentence (after the talker) -> dict; ValueError if malformed."""
+    if len(fields) < 10:
+        raise ValueError("fields")
+    n = int(fields[9])
+    if (n < 0 or len(fields) != 10 + 2 * n or fields[2] not in ("0", "1")
+            or fields[4] not in ("0", "1")):
+        raise ValueError("fields")
+    beacons = []
+    for k in range(n):
+        token = fields[10 + 2 * k + 1]
+        try:
+            beacons.append({"id": int(fields[10 + 2 * k]), "distance_mm": float(token),
+                            "reason": "ok"})
+        except ValueError:
+            if not token or not token.replace("_", "").isalpha():
+                raise
+            beacons.append({"id": int(fields[10 + 2 * k]), "distance_mm": None, "reason": token})
+    return {"type": "fix", "t_ms": int(fields[0]), "seq": int(fields[1]),
+            "valid": fields[2] == "1", "reason": fields[3], "settled": fields[4] == "1",
+            "x_mm": float(fields[5]), "y_mm": float(fields[6]), "z_mm": float(fields[7]),
+            "residual_mm": float(fields[8]), "beacons": beacons}
+
+
+def decode_sentence(line):
+    """One sentence (bytes, with or without CR LF) -> dict; ValueError("checksum"|"format")."""
+    line = bytes(line).rstrip(b"\r\n")
+    if len(line) < 5 or line[:1] != b"$" or line[-3:-2] != b"*":
+        raise ValueError("format")
+    try:
+        want = int(line[-2:].decode(), 16)
+    except (ValueError, UnicodeDecodeError):
+        raise ValueError("format")
+    if nmea_checksum(line, 1, len(line) - 3) != want:
+        raise ValueError("checksum")
+    try:
+        text = line[1:-3].decode("ascii")
+    except UnicodeDecodeError:
+        raise ValueError("format")
+    talker, _, rest = text.partition(",")
+    try:
+        if talker == "USLOC":
+            return _parse_fix(rest.split(","))
+        if talker == "USTXT":
+            t, level, message = rest.split(",", 2)
+            return {"type": "notice", "t_ms": int(t), "level": level, "message": message}
+    except ValueError:
+        pass
+    raise ValueError("format")
+
+
+def decode_packet(pkt):
+    """One Marvelmind packet (bytes) -> dict; ValueError("crc"|"format"|"code")."""
+    pkt = bytes(pkt)
+    if len(pkt) < 7 or pkt[0] != 0xFF or pkt[1] != 0x47 or len(pkt) != 7 + pkt[4]:
+        raise ValueError("format")
+    if crc16_modbus(pkt, 0, len(pkt) - 2) != pkt[-2] | (pkt[-1] << 8):
+        raise ValueError("crc")
+    code = pkt[2] | (pkt[3] << 8)
+    if code == MM_CODE_POSITION and pkt[4] == MM_POSITION_LEN:
+        t, x, y, z, flags, addr, angle = struct.unpack_from(MM_POSITION_FMT, pkt, 5)
+        return {"type": "mm_position", "t_ms": t, "x_mm": x, "y_mm": y, "z_mm": z,
+                "valid": not flags & MM_FLAG_UNAVAILABLE, "flags": flags, "address": addr,
+                "angle": angle}
+    if code == MM_CODE_DISTANCES and pkt[4] == MM_DISTANCES_LEN:
+        v = struct.unpack_from(MM_DISTANCES_FMT, pkt, 5)
+        beacons = [{"id": v[1 + 2 * k], "distance_mm": v[2 + 2 * k]}
+                   for k in range(4) if v[1 + 2 * k]]
+        return {"type": "mm_distances", "address": v[0], "beacons": beacons, "t_ms": v[9]}
+    raise ValueError("code")
+
+
+class StreamParser:
+    """Bytes in, valid records out, never an exception. `feed(data)` returns the list of records
+    completed by data. Counters: `bad_checksum` (framed records whose checksum failed),
+    `bad_format` (checksum right, content not a record), `garbage_bytes` (bytes outside any
+    record: boot chatter, noise). After a rejected record the scan restarts one byte after its
+    start, so a valid record hidden behind a false start is still found."""
+
+    def __init__(self):
+        self._buf = bytearray()
+        self.bad_checksum = 0
+        self.bad_format = 0
+        self.garbage_bytes = 0
+        self.records = 0
+
+    def feed(self, data):
+        self._buf += data
+        out = []
+        buf = self._buf
+        i = 0
+        while True:
+            d = buf.find(b"$", i)
+            m = buf.find(b"\xff\x47", i)
+            starts = [s for s in (d, m) if s >= 0]
+            if not starts:
+                # keep a trailing 0xFF: it may be the first byte of a header (unless it is the
+                # last byte of the record just read, e.g. a CRC high byte 0xFF)
+                keep = max(i, len(buf) - 1) if buf[-1:] == b"\xff" else len(buf)
+                self.garbage_bytes += keep - i
+                i = keep
+                break
+            s = min(starts)
+            self.garbage_bytes += s - i
+            i = s
+            if s == d:
+                end = buf.find(b"\n", s)
+                if end < 0:
+                    if len(buf) - s > TEXT_MAX:  # no end in sight: a false start
+                        self.garbage_bytes += 1
+                        i = s + 1
+                        continue
+                    break
+                try:
+                    out.append(decode_sentence(buf[s:end + 1]))
+                    i = end + 1
+                except ValueError as e:
+                    self._reject(e)
+                    i = s + 1
+            else:
+                if len(buf) - s < 5 or len(buf) - s < 7 + buf[s + 4]:
+                    break
+                n = 7 + buf[s + 4]
+                try:
+                    out.append(decode_packet(buf[s:s + n]))
+                    i = s + n
+                except ValueError as e:
+                    self._reject(e)
+                    i = s + 1
+        del buf[:i]
+        self.records += len(out)
+        return out
+
+    def _reject(self, e):
+        if e.args and e.args[0] in ("checksum", "crc"):
+            self.bad_checksum += 1
+        else:
+            self.bad_format += 1
+        self.garbage_bytes += 1  # the false start; the rest is counted as the scan goes on
