@@ -1,17 +1,18 @@
 """The virtual hardware face (MicroPython unix port): the radio and the ADC are a loopback TCP
-connection to the world server of `usloc vboard` (desktop/usloc_desktop/world_server.py).
+connection to the world server of `usloc vboard` (desktop/usloc_desktop/board/world_server.py).
 
 Per trigger the tag sends the 8-byte radio packet and its clock (uint32 us) and reads back the
-frame its ADC would have captured. The clock is virtual: it advances by the schedule of
-tag.period_us per capture, so the world places the robot where the real schedule would find it,
-however fast the host runs; realtime=True also paces the loop to the wall clock."""
+frame its ADC would have captured. The clock is virtual: it advances by usloc.site.period_us per
+capture, so the world places the robot where the real schedule would find it, however fast the
+host runs; realtime=True also paces the loop to the wall clock."""
 import os
 import socket
 import struct
 import time
 
-import tag
 from micropython import const
+
+from usloc import site as sitemod
 
 _MASK = const(0x3FFFFFFF)
 
@@ -23,7 +24,7 @@ class VirtualHardware:
             raise OSError("USLOC_WORLD is not set: start the board with `usloc vboard`")
         host, port = address.rsplit(":", 1)
         self._addr = socket.getaddrinfo(host, int(port))[0][-1]
-        self.period = tag.period_us(capture)
+        self.period = sitemod.period_us(capture)
         self.realtime = realtime
         self.t_us = 0
         self._req = bytearray(12)

@@ -28,10 +28,7 @@ DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method
 OUTPUTS = {"text": 1, "marvelmind": 2, "both": 3}
 
 
-def period_us(capture):
-    """One beacon's slot: trigger, t0 (radio latency + dead zone) to the first sample, then
-    n_samples * ts of capture; the next trigger goes out when the capture ends."""
-    return int(capture["t0_us"] + capture["n_samples"] * capture["ts_us"] + 0.5)
+period_us = sitemod.period_us  # one beacon's slot; its home is usloc.site (hw_virtual uses it)
 
 
 def tracking_period_us(site, ranges_mm, margin_samples=50):

@@ -237,6 +237,13 @@ def _per_beacon(where, d, seen, unit):
     return out
 
 
+def period_us(capture):
+    """One beacon's slot of a capture dict (Site.capture), us: trigger, t0 (radio latency + dead
+    zone) to the first sample, then n_samples * ts of capture; the next trigger goes out when
+    the capture ends."""
+    return int(capture["t0_us"] + capture["n_samples"] * capture["ts_us"] + 0.5)
+
+
 def load(path):
     """Read and validate a site file; SiteError (with the path) if it cannot be used."""
     try:
