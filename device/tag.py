@@ -14,6 +14,8 @@ import os
 import sys
 import time
 
+from micropython import const
+
 from usloc import coverage, dsp, radio, records, solve
 from usloc import site as sitemod
 
@@ -25,7 +27,9 @@ MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks a
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
             "address": 99, "realtime": False, "fixes": -1,
             "board": {"spi": 1, "cs": "PB6", "ce": "PC7", "adc": "PA0"}}
-OUTPUTS = {"text": 1, "marvelmind": 2, "both": 3}
+_TEXT = const(1)  # Tag.mode bits: $USLOC sentences,
+_MARVELMIND = const(2)  # Marvelmind packets
+OUTPUTS = {"text": _TEXT, "marvelmind": _MARVELMIND, "both": _TEXT | _MARVELMIND}
 
 
 period_us = sitemod.period_us  # one beacon's slot; its home is usloc.site (hw_virtual uses it)
@@ -170,11 +174,11 @@ class Tag:
         for k in range(n):
             if self.reasons[k] is None and not self.sure[k]:
                 settled = False
-        if self.mode & 1:
+        if self.mode & _TEXT:
             self.out.write(enc.text_view(enc.fix_sentence(
                 t_ms, self.seq, fix.ok, reason, settled, fix.x, fix.y, fix.z, fix.residual_mm, n,
                 self.ids, self.values, self.reasons)))
-        if self.mode & 2:
+        if self.mode & _MARVELMIND:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,
                                                             self.reasons)))
@@ -264,7 +268,7 @@ class Tag:
             return
         r = self.tracks.detect(self.ids[k], frame)
         self.sure[k] = self.tracks.settled
-        if r.code == 0:
+        if r.code == dsp.ARRIVAL_OK:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
             self.reasons[k] = None
         else:

@@ -62,7 +62,7 @@ def test_dsp_integers_identical(tmp_path):
     assert (tmp_path / "mag2.bin").read_bytes() == mag2
     # the frames cover every outcome
     codes = {int(e.split()[-1]) for e in expect}
-    assert {0, 1, 2} <= codes
+    assert {dsp.ARRIVAL_OK, dsp.ARRIVAL_LOW_SNR, dsp.ARRIVAL_EDGE} <= codes
 
 
 MP_SOLVE = r"""

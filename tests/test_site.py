@@ -5,7 +5,7 @@ import math
 import pytest
 
 from conftest import run_micropython
-from usloc import coverage, site
+from usloc import coverage, dsp, site
 
 PAPER_VALID = ["B0", "C0", "D0", "B1", "C1", "D1", "B2", "C2", "D2", "C3"]  # paper, section 3
 
@@ -95,10 +95,10 @@ def test_detector_from_capture():
     d = site.preset("paper").to_dict()
     d["capture"].update(step=62, refine="none", min_snr_db=20.0)
     det = site.from_dict(d).detector()
-    assert (det.n, det.window, det.step, det.refine) == (2700, 125, 62, 0)
+    assert (det.n, det.window, det.step, det.refine) == (2700, 125, 62, dsp.REFINE_NONE)
     assert det.min_snr_q8 == 25600  # 20 dB = power ratio 100, x256
     det = site.preset("paper").detector()
-    assert det.refine == 3 and det.min_snr_q8 == int(256 * 10 ** 1.2 + 0.5)  # edge, 12 dB
+    assert det.refine == dsp.REFINE_EDGE and det.min_snr_q8 == int(256 * 10 ** 1.2 + 0.5)  # 12 dB
     assert det.edge_q8 == 192 and det.phase_min_snr_q8 == 256000  # 0.75, 30 dB
 
 

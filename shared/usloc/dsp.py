@@ -17,7 +17,6 @@ The hot loops are @micropython.viper on the board and the same source as plain P
 both give identical integers (tests/test_parity.py). Detector.detect allocates nothing."""
 import math
 
-from . import track
 from ._mp import micropython, const, ptr8, ptr16, ptr32
 
 W = const(16384)  # twiddle scale: quantisation error <= 1/W of a sample's weight
@@ -258,6 +257,11 @@ def _vertex_q8(a: int, b: int, c: int) -> int:
     return off
 
 
+def pick_q8(fine_q8, target_q8, period_q8):
+    """The arrival fine + k * period nearest target (samples x 256)."""
+    return fine_q8 + ((target_q8 - fine_q8 + (period_q8 >> 1)) // period_q8) * period_q8
+
+
 class Arrival:
     """One frame's arrival. Integer fields are what the board computes without allocating;
     the float properties convert them to the units of docs/api.md when read."""
@@ -272,11 +276,11 @@ class Arrival:
         self.dc_q8 = 0  # frame mean x 256 (diagnostic: DC itself is rejected exactly)
         self.coarse_q8 = 0  # the estimate the phase refinement starts from, samples x 256
         self.fine_q8 = -1  # the phase's onset modulo one period, samples x 256 (-1: not used)
-        self.code = 3  # index into REASONS
+        self.code = ARRIVAL_SHORT_FRAME  # index into REASONS
 
     @property
     def ok(self):
-        return self.code == 0
+        return self.code == ARRIVAL_OK
 
     @property
     def reason(self):
@@ -376,7 +380,7 @@ class Detector:
         nw = self.window
         last = n - nw
         if len(frame) < n:
-            r.code = 3
+            r.code = ARRIVAL_SHORT_FRAME
             return r
         buf = self._buf
         _stats(frame, n, buf)
@@ -407,9 +411,9 @@ class Detector:
         r.snr2_q8 = _ratio_q8(r.peak2, r.floor2)
         q8 = p << 8
         mode = self.refine
-        inner = mode and lo < p < hi
+        inner = mode != REFINE_NONE and lo < p < hi
         no_edge = False
-        if inner and mode < 3:
+        if inner and (mode == REFINE_PARABOLA or mode == REFINE_PHASE):
             q8 += _vertex_q8(_isqrt(mag2[p - 1]), _isqrt(mag2[p]), _isqrt(mag2[p + 1]))
         elif inner:
             c = _edge_q8(mag2, p, lo, (_isqrt(r.peak2) * self.edge_q8) >> 8)
@@ -418,7 +422,7 @@ class Detector:
                 q8 = c + nw * (256 - self.edge_q8)
         r.coarse_q8 = q8
         r.fine_q8 = -1
-        if inner and (mode == 2 or mode == 4):
+        if inner and (mode == REFINE_PHASE or mode == REFINE_EDGE_PHASE):
             # below phase_min_snr the coarse estimate is too noisy to pick the period; it
             # stands in, shifted by the same shape constant, so both estimate one quantity
             if not no_edge and (tracked or r.snr2_q8 >= self.phase_min_snr_q8):
@@ -427,11 +431,11 @@ class Detector:
                 q8 += self.phase_offset_q8
         r.index_q8 = q8
         if r.snr2_q8 < self.min_snr_q8:  # before "edge": a frame of noise is that first
-            r.code = 1
+            r.code = ARRIVAL_LOW_SNR
         elif p == lo or p + self.step > hi or no_edge:
-            r.code = 2
+            r.code = ARRIVAL_EDGE
         else:
-            r.code = 0
+            r.code = ARRIVAL_OK
         return r
 
     def _phase_onset_q8(self, frame, p, target_q8):
@@ -442,7 +446,7 @@ class Detector:
         per = self.period_q8
         fine = (((_phase_q16(buf[0], buf[1], self.atan_t) - 16384) & 0xFFFF) * per) >> 16
         self.result.fine_q8 = fine
-        return track.pick_q8(fine, target_q8, per)
+        return pick_q8(fine, target_q8, per)
 
     def magnitudes(self):
         """The last frame's magnitude at every window start (floats, ADC LSB units)."""

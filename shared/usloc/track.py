@@ -22,11 +22,7 @@ Integers throughout (samples x 256): board-safe and allocation-free.
     trk = Track(det.period_q8, det.phase_offset_q8)   # det: a usloc.dsp.Detector, phase mode
     r = det.detect(frame, tracked=True)               # the phase at any SNR
     index_q8 = trk.step(r.ok, r.fine_q8, r.coarse_q8)  # -1: no arrival"""
-
-
-def pick_q8(fine_q8, target_q8, period_q8):
-    """The arrival fine + k * period nearest target (samples x 256)."""
-    return fine_q8 + ((target_q8 - fine_q8 + (period_q8 >> 1)) // period_q8) * period_q8
+from .dsp import ARRIVAL_OK, REFINE_EDGE_PHASE, REFINE_PHASE, pick_q8
 
 
 def _slope(a, n):
@@ -212,7 +208,7 @@ class Tracks:
     def __init__(self, detector, ids, offsets_q8=None):
         self.det = detector
         self.ids = list(ids)
-        phase = detector.refine in (2, 4)  # "phase", "edge_phase" in usloc.dsp.REFINE
+        phase = detector.refine in (REFINE_PHASE, REFINE_EDGE_PHASE)
         # each beacon's phase offset (its transducer pair's own shape constant), else the detector's
         offs = list(offsets_q8) if offsets_q8 is not None else [detector.phase_offset_q8] * len(self.ids)
         self.tracks = [Track(detector.period_q8, offs[j]) if phase else None for j in range(len(self.ids))]
@@ -226,10 +222,10 @@ class Tracks:
                 t = self.tracks[j]
         if t is None:
             r = self.det.detect(frame)
-            self.settled = r.code == 0  # no period to be unsure of
+            self.settled = r.code == ARRIVAL_OK  # no period to be unsure of
             return r
         r = self.det.detect(frame, 0, -1, True)
-        i = t.step(r.code == 0, r.fine_q8, r.coarse_q8)
+        i = t.step(r.code == ARRIVAL_OK, r.fine_q8, r.coarse_q8)
         if i >= 0:
             r.index_q8 = i
         self.settled = i >= 0 and t.settled
