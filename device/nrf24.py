@@ -8,27 +8,50 @@ import time
 from machine import Pin
 from micropython import const
 
+# registers (nRF24L01+ product specification, section 9)
 _CONFIG = const(0x00)
-_EN_AA = const(0x01)
+_EN_AA = const(0x01)  # auto-acknowledge per pipe: 0, none
 _EN_RXADDR = const(0x02)
 _SETUP_AW = const(0x03)
-_SETUP_RETR = const(0x04)
+_SETUP_RETR = const(0x04)  # ARD (retransmit delay) << 4 | ARC (count): 0, no retransmits
 _RF_CH = const(0x05)
 _RF_SETUP = const(0x06)
 _STATUS = const(0x07)
 _RX_ADDR_P0 = const(0x0A)
 _TX_ADDR = const(0x10)
 _RX_PW_P0 = const(0x11)
-_DYNPD = const(0x1C)
-_FEATURE = const(0x1D)
-_W_REGISTER = const(0x20)
+_DYNPD = const(0x1C)  # dynamic payload length per pipe: 0, fixed lengths
+_FEATURE = const(0x1D)  # EN_DPL, EN_ACK_PAY, EN_DYN_ACK: 0, none
+
+# CONFIG bits
+_EN_CRC = const(0x08)  # hardware CRC on
+_CRCO = const(0x04)  # CRC of 2 bytes (0: 1 byte)
+_PWR_UP = const(0x02)  # powered up (0: power down)
+_PRIM_RX = const(0x01)  # receiver (0: transmitter)
+
+# EN_RXADDR bits
+_ERX_P0 = const(0x01)  # pipe 0 enabled
+
+# SETUP_AW values
+_AW_5_BYTES = const(0x03)
+
+# RF_SETUP bits
+_RF_DR_LOW = const(0x20)  # with RF_DR_HIGH 0: 250 kbps
+_RF_DR_HIGH = const(0x08)  # 2 Mbps; both 0: 1 Mbps
+_RF_PWR_0DBM = const(0x06)  # RF_PWR bits 2..1: 11 = 0 dBm (00 = -18 dBm)
+
+# STATUS bits (write 1 to clear)
+_TX_DS = const(0x20)  # the packet sent
+_MAX_RT = const(0x10)  # retransmits exhausted
+
+# instructions
+_W_REGISTER = const(0x20)  # | register address
 _W_TX_PAYLOAD = const(0xA0)
 _FLUSH_TX = const(0xE1)
-_EN_CRC_2B = const(0x0C)  # EN_CRC | CRCO: the 2-byte hardware CRC
-_PWR_UP = const(0x02)
-_TX_DS = const(0x20)
-_MAX_RT = const(0x10)
-_RF_1MBPS_0DBM = const(0x06)
+
+# the values written: a transmitter (PRIM_RX 0) with a 2-byte CRC, at 1 Mbps and 0 dBm
+_CONFIG_TX = const(_EN_CRC | _CRCO)
+_RF_1MBPS_0DBM = const(_RF_PWR_0DBM)  # RF_DR_LOW = RF_DR_HIGH = 0
 
 
 class Trigger:
@@ -44,11 +67,11 @@ class Trigger:
         self._cmd1 = memoryview(self._cmd)[:1]
         self._rx = bytearray(2)
         time.sleep_ms(5)  # power-on reset time
-        self._write(_CONFIG, _EN_CRC_2B)  # powered down while configuring
+        self._write(_CONFIG, _CONFIG_TX)  # powered down while configuring
         self._write(_EN_AA, 0)
         self._write(_SETUP_RETR, 0)
-        self._write(_EN_RXADDR, 1)
-        self._write(_SETUP_AW, 3)  # 5-byte addresses
+        self._write(_EN_RXADDR, _ERX_P0)
+        self._write(_SETUP_AW, _AW_5_BYTES)
         self._write(_RF_CH, channel)
         self._write(_RF_SETUP, _RF_1MBPS_0DBM)
         self._write(_DYNPD, 0)
@@ -58,7 +81,7 @@ class Trigger:
         self._write_bytes(_RX_ADDR_P0, address)
         self._command(_FLUSH_TX)
         self._write(_STATUS, _TX_DS | _MAX_RT)
-        self._write(_CONFIG, _EN_CRC_2B | _PWR_UP)  # PRIM_RX = 0; stays powered up from now on
+        self._write(_CONFIG, _CONFIG_TX | _PWR_UP)  # stays powered up from now on
         time.sleep_ms(2)  # the one 1.5 ms power-up
         if self._read(_RF_CH) != channel:
             raise OSError("nRF24L01 does not answer on SPI")
