@@ -2,8 +2,10 @@
 reaches what lies within its half-angle (35 deg: the transducer's 70 deg beam at -10 dB)."""
 import math
 
+HALF_ANGLE_DEG = 35.0  # the paper's beam, 70 deg at -10 dB
 
-def covers(beacon_xyz, point_xyz, half_angle_deg=35.0):
+
+def covers(beacon_xyz, point_xyz, half_angle_deg=HALF_ANGLE_DEG):
     """True when the point lies inside the beacon's beam cone (below it, within the half-angle)."""
     dx = point_xyz[0] - beacon_xyz[0]
     dy = point_xyz[1] - beacon_xyz[1]

@@ -43,9 +43,21 @@ REFINE_PHASE = const(2)
 REFINE_EDGE = const(3)
 REFINE_EDGE_PHASE = const(4)
 REFINE = ("none", "parabola", "phase", "edge", "edge_phase")
+# The defaults of Detector and arrival(), the paper's capture: 2700 samples 4 us apart (10.8 ms),
+# a 125-sample window (500 us, 20 periods of 40 kHz: bin 20). usloc.site.CAPTURE_DEFAULTS is
+# made of these.
+DEFAULT_N_SAMPLES = const(2700)
+DEFAULT_WINDOW = const(125)
+DEFAULT_BIN = const(20)
+DEFAULT_STEP = const(1)
+DEFAULT_REFINE = "edge"
+DEFAULT_MIN_SNR_DB = 12.0
+DEFAULT_PHASE_OFFSET = 0.0
+DEFAULT_EDGE_FRACTION = 0.75
+DEFAULT_PHASE_MIN_SNR_DB = 30.0
 
 
-def twiddles(window=125, bin=20, scale=W):
+def twiddles(window=DEFAULT_WINDOW, bin=DEFAULT_BIN, scale=W):
     """(cos, sin) integer tables of length `window`: round(scale * cos/sin(2 pi bin m / window)),
     nudged so that each table sums to exactly 0 (DC rejected exactly); each entry stays within
     1 of the exact value. The same integers on the board's float32 as on a desktop's doubles:
@@ -337,8 +349,10 @@ class Detector:
     estimate is steady enough to pick the right period; below it, coarse + phase_offset.
     min_snr_db: below it the arrival is "low_snr"."""
 
-    def __init__(self, n=2700, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-                 phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0):
+    def __init__(self, n=DEFAULT_N_SAMPLES, window=DEFAULT_WINDOW, bin=DEFAULT_BIN,
+                 step=DEFAULT_STEP, refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB,
+                 phase_offset=DEFAULT_PHASE_OFFSET, edge_fraction=DEFAULT_EDGE_FRACTION,
+                 phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB):
         import array
 
         if not 0 < 2 * bin < window <= MAX_WINDOW or not window < n <= MAX_SAMPLES or step < 1:
@@ -457,8 +471,10 @@ class Detector:
 _detectors = {}
 
 
-def arrival(frame, n=None, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-            phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0, lo=0, hi=-1):
+def arrival(frame, n=None, window=DEFAULT_WINDOW, bin=DEFAULT_BIN, step=DEFAULT_STEP,
+            refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB, phase_offset=DEFAULT_PHASE_OFFSET,
+            edge_fraction=DEFAULT_EDGE_FRACTION, phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB, lo=0,
+            hi=-1):
     """The arrival in one frame, as a new Arrival (a Detector per parameter set is kept)."""
     key = (len(frame) if n is None else n, window, bin, step, refine, min_snr_db, phase_offset,
            edge_fraction, phase_min_snr_db)

@@ -18,17 +18,20 @@ silently fall back to a default."""
 import json
 import math
 
-from . import dsp, ranging, track
+from . import coverage, dsp, ranging, track
 
 
 class SiteError(ValueError):
     """A site file or dict that cannot be used; the message names the field."""
 
 
-CAPTURE_DEFAULTS = {"n_samples": 2700, "ts_us": ranging.TS_US, "t0_us": ranging.T0_US,
-                    "window": 125, "bin": 20, "step": 1, "min_snr_db": 12.0,
-                    "refine": "edge", "phase_offset": 0.0, "edge_fraction": 0.75,
-                    "phase_min_snr_db": 30.0}
+# the capture's defaults are the detector's (usloc.dsp) and the ranging's (usloc.ranging)
+CAPTURE_DEFAULTS = {"n_samples": dsp.DEFAULT_N_SAMPLES, "ts_us": ranging.TS_US,
+                    "t0_us": ranging.T0_US, "window": dsp.DEFAULT_WINDOW, "bin": dsp.DEFAULT_BIN,
+                    "step": dsp.DEFAULT_STEP, "min_snr_db": dsp.DEFAULT_MIN_SNR_DB,
+                    "refine": dsp.DEFAULT_REFINE, "phase_offset": dsp.DEFAULT_PHASE_OFFSET,
+                    "edge_fraction": dsp.DEFAULT_EDGE_FRACTION,
+                    "phase_min_snr_db": dsp.DEFAULT_PHASE_MIN_SNR_DB}
 _TOP = ("name", "network", "beacons", "plane_z_mm", "fix_height", "beam_half_angle_deg",
         "capture", "environment", "calibration", "grid")
 
@@ -70,7 +73,8 @@ def _table(where, d, defaults):
 
 class Site:
     def __init__(self, beacons, name="site", network=0, plane_z_mm=None, fix_height=False,
-                 beam_half_angle_deg=35.0, capture=None, temp_c=20.0, rh=50.0, scale=1.0,
+                 beam_half_angle_deg=coverage.HALF_ANGLE_DEG, capture=None,
+                 temp_c=ranging.TEMP_C, rh=ranging.RH, scale=1.0,
                  offset_mm=0.0, beacon_offset_mm=None, grid=None, beacon_phase_offset=None):
         self.name = name
         self.network = network
@@ -186,7 +190,8 @@ def from_dict(d):
         raise SiteError("capture.window: must be shorter than n_samples")
     if not 0 < 2 * cap["bin"] < cap["window"]:
         raise SiteError("capture.bin: must lie between 0 and window/2")
-    env = _table("environment", d.get("environment", {}), {"temp_c": 20.0, "rh": 50.0})
+    env = _table("environment", d.get("environment", {}), {"temp_c": ranging.TEMP_C,
+                                                           "rh": ranging.RH})
     cal = _table("calibration", d.get("calibration", {}),
                  {"scale": 1.0, "offset_mm": 0.0, "beacon_offset_mm": {}, "beacon_phase_offset": {}})
     offs = _per_beacon("calibration.beacon_offset_mm", cal["beacon_offset_mm"], seen, "mm")
@@ -212,7 +217,7 @@ def from_dict(d):
     if not isinstance(name, str):
         raise SiteError("name: expected a string")
     return Site(beacons, name, _number("network", d.get("network", 0), 0, 255, integer=True), plane,
-                fix_height, _number("beam_half_angle_deg", d.get("beam_half_angle_deg", 35.0), 0.1, 89.9),
+                fix_height, _number("beam_half_angle_deg", d.get("beam_half_angle_deg", coverage.HALF_ANGLE_DEG), 0.1, 89.9),
                 cap, _number("environment.temp_c", env["temp_c"], -40.0, 80.0),
                 _number("environment.rh", env["rh"], 0.0, 100.0),
                 _number("calibration.scale", cal["scale"], 0.5, 2.0),
