@@ -54,24 +54,21 @@ def tracking_period_us(site, ranges_mm, margin_samples=50):
     return total
 
 
-def _merge(cfg, user, defaults, prefix=""):
-    """user's fields over cfg (a copy of defaults): known names only, each of its default's type
-    (a board pin or bus: int or str, as machine.Pin and SPI take either); a dict field merged
-    field by field. ValueError names the field."""
-    if type(user) is not dict:
-        raise ValueError("%sexpected an object" % prefix)
+def _merge(where, user, defaults):
+    """user's fields over a copy of defaults, as a site file's (usloc.site.fields: known names
+    only), each of its default's type (a board pin or bus: int or str, as machine.Pin and SPI
+    take either); a dict field merged field by field. SiteError names the field."""
+    cfg = sitemod.fields(where, user, defaults)
+    prefix = "" if where == "tag" else where + "."
     for k in user:
-        if k not in defaults:
-            raise ValueError("%sunknown field %r" % (prefix, k))
         v = user[k]
         d = defaults[k]
         if type(d) is dict:
-            v = _merge(dict(d), v, d, prefix + k + ".")
-        elif prefix == "board." and type(v) not in (int, str):
-            raise ValueError("board.%s: expected int or str" % k)
-        elif prefix != "board." and type(v) is not type(d):
-            raise ValueError("%s%s: expected %s" % (prefix, k, type(d).__name__))
-        cfg[k] = v
+            cfg[k] = _merge(prefix + k, v, d)
+        elif where == "board" and type(v) not in (int, str):
+            raise sitemod.SiteError("board.%s: expected int or str" % k)
+        elif where != "board" and type(v) is not type(d):
+            raise sitemod.SiteError("%s%s: expected %s" % (prefix, k, type(d).__name__))
     return cfg
 
 
@@ -84,18 +81,14 @@ def load_config(path, notify):
 
         with open(path) as f:
             user = json.load(f)
-        _merge(cfg, user, DEFAULTS)
-        if cfg["output"] not in OUTPUTS:
-            raise ValueError("output: one of text, marvelmind, both")
-        if cfg["method"] not in solve.METHODS:
-            raise ValueError("method: one of " + ", ".join(solve.METHODS))
-        if not 3 <= cfg["beacons_per_fix"] <= records.MAX_BEACONS:
-            raise ValueError("beacons_per_fix: 3..%d" % records.MAX_BEACONS)
-        if not 0 <= cfg["address"] <= 255:
-            raise ValueError("address: 0..255")
+        cfg = _merge("tag", user, DEFAULTS)
+        sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
+        sitemod.one_of("method", cfg["method"], solve.METHODS)
+        sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
+        sitemod.number("address", cfg["address"], 0, 255)
     except OSError:
         pass
-    except ValueError as e:  # a JSON syntax error too
+    except ValueError as e:  # a SiteError, or a JSON syntax error
         notify(b"ERROR", "%s: %s; using the defaults" % (path, e))
         cfg = dict(DEFAULTS)
     return cfg

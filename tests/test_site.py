@@ -1,6 +1,7 @@
 """usloc.site and usloc.coverage: the paper preset, the JSON file on both runtimes, clear errors."""
 import json
 import math
+import os
 
 import pytest
 
@@ -130,3 +131,39 @@ except site.SiteError as e:
     assert lines[0] == "paper 3 2720.0 %s" % PAPER_VALID
     assert float(lines[1]) == pytest.approx(site.preset("paper").distance_mm(3, 1234.5), abs=1e-6)
     assert lines[2].startswith("error: site file") and "cannot read" in lines[2]
+
+
+def test_the_field_helpers_name_the_field():
+    assert site.fields("board", {"cs": "PA4"}, {"cs": "PB6", "ce": "PC7"}) == {"cs": "PA4", "ce": "PC7"}
+    with pytest.raises(site.SiteError, match=r"^board: unknown field 'pin' \(known: ce, cs\)$"):
+        site.fields("board", {"pin": 1}, {"cs": "PB6", "ce": "PC7"})
+    with pytest.raises(site.SiteError, match=r"^board: expected an object, got 3$"):
+        site.fields("board", 3, {})
+    assert site.number("address", 7, 0, 255, integer=True) == 7
+    with pytest.raises(site.SiteError, match=r"^address: 300 is outside 0\.\.255$"):
+        site.number("address", 300, 0, 255, integer=True)
+    with pytest.raises(site.SiteError, match=r"^method: one of lsq, closed, got 'x'$"):
+        site.one_of("method", "x", ("lsq", "closed"))
+
+
+def test_a_bad_tag_json_reads_like_a_bad_site_and_gives_the_defaults(tmp_path):
+    from conftest import ROOT
+
+    (tmp_path / "a.json").write_text(json.dumps({"board": {"pin": 3}}))
+    (tmp_path / "b.json").write_text(json.dumps({"address": 300, "fixes": 5}))
+    (tmp_path / "c.json").write_text(json.dumps({"fixes": 5, "board": {"cs": "PA4"}}))
+    out = run_micropython("""
+import sys
+sys.path.append(%r)
+import tag
+for name in ("a", "b", "c"):
+    cfg = tag.load_config(%r + "/" + name + ".json", lambda level, m: print(level.decode(), m))
+    print(cfg == tag.DEFAULTS, cfg["fixes"], cfg["board"]["cs"])
+""" % (os.path.join(ROOT, "device"), str(tmp_path)))
+    p = str(tmp_path)
+    assert out.split("\n")[:-1] == [
+        "ERROR %s/a.json: board: unknown field 'pin' (known: adc, ce, cs, spi); using the defaults" % p,
+        "True -1 PB6",
+        "ERROR %s/b.json: address: 300 is outside 0..255; using the defaults" % p,
+        "True -1 PB6",
+        "False 5 PA4"]

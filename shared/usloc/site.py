@@ -22,7 +22,8 @@ from . import coverage, dsp, ranging, track
 
 
 class SiteError(ValueError):
-    """A site file or dict that cannot be used; the message names the field."""
+    """A site file or dict that cannot be used; the message names the field. device/tag.py
+    reads tag.json with the same helpers (fields, number, one_of), so its errors read alike."""
 
 
 # the capture's defaults are the detector's (usloc.dsp) and the ranging's (usloc.ranging)
@@ -50,9 +51,12 @@ class Beacon:
         return "Beacon(%d, %g, %g, %g)" % (self.id, self.x_mm, self.y_mm, self.z_mm)
 
 
-def _number(where, v, lo=None, hi=None, integer=False):
+def number(where, v, lo=None, hi=None, integer=False):
+    """v if it is a finite number (an int when integer) within lo..hi (None: unbounded), else
+    SiteError "<where>: ..."."""
     if type(v) is bool or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-        raise SiteError("%s: expected %s, got %r" % (where, "an integer" if integer else "a number", v))
+        kind = "an integer" if integer else "a number"
+        raise SiteError("%s: expected %s, got %r" % (where, kind, v))
     if v != v or v in (float("inf"), float("-inf")):
         raise SiteError("%s: must be finite, got %r" % (where, v))
     if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -60,22 +64,35 @@ def _number(where, v, lo=None, hi=None, integer=False):
     return v
 
 
-def _table(where, d, defaults):
+def fields(where, d, defaults):
+    """A JSON object's fields over a copy of defaults; SiteError "<where>: ..." when d is not an
+    object or has a field that defaults lacks (a typo must not fall back to a default)."""
     if not isinstance(d, dict):
         raise SiteError("%s: expected an object, got %r" % (where, d))
     for k in d:
         if k not in defaults:
-            raise SiteError("%s: unknown field %r (known: %s)" % (where, k, ", ".join(sorted(defaults))))
+            raise SiteError("%s: unknown field %r (known: %s)" % (where, k,
+                                                                 ", ".join(sorted(defaults))))
     out = dict(defaults)
     out.update(d)
     return out
 
 
+def one_of(where, v, choices):
+    """v if it is one of choices (a sequence of names), else SiteError "<where>: ..."."""
+    if v not in choices:
+        raise SiteError("%s: one of %s, got %r" % (where, ", ".join(choices), v))
+    return v
+
+
 class Site:
-    def __init__(self, beacons, name="site", network=0, plane_z_mm=None, fix_height=False,
+    """Everything a fix needs; from_dict, load or preset build one. Every field but beacons is a
+    keyword: Site(beacons, name="paper", plane_z_mm=2720.0)."""
+
+    def __init__(self, beacons, *, name="site", network=0, plane_z_mm=None, fix_height=False,
                  beam_half_angle_deg=coverage.HALF_ANGLE_DEG, capture=None,
-                 temp_c=ranging.TEMP_C, rh=ranging.RH, scale=1.0,
-                 offset_mm=0.0, beacon_offset_mm=None, grid=None, beacon_phase_offset=None):
+                 temp_c=ranging.TEMP_C, rh=ranging.RH, scale=1.0, offset_mm=0.0,
+                 beacon_offset_mm=None, grid=None, beacon_phase_offset=None):
         self.name = name
         self.network = network
         self.beacons = beacons
@@ -106,7 +123,9 @@ class Site:
 
     def positions(self, ids=None):
         """[(x, y, z) mm] of the given beacon ids (all, in site order, when None)."""
-        return [self.beacon(i).xyz() for i in ids] if ids is not None else [b.xyz() for b in self.beacons]
+        if ids is None:
+            return [b.xyz() for b in self.beacons]
+        return [self.beacon(i).xyz() for i in ids]
 
     def detector(self):
         """A usloc.dsp.Detector with this site's capture parameters (make it once: it holds the
@@ -119,33 +138,42 @@ class Site:
     def phase_offset(self, beacon_id):
         """The phase modes' shape constant for this beacon's transducer pair, samples: the
         capture's, plus the beacon's own calibrated difference (parts differ in resonance)."""
-        return self.capture["phase_offset"] + self.calibration["beacon_phase_offset"].get(beacon_id, 0.0)
+        return (self.capture["phase_offset"]
+                + self.calibration["beacon_phase_offset"].get(beacon_id, 0.0))
 
     def tracks(self):
         """usloc.track.Tracks of every beacon around a new detector of this site, each track
         with its beacon's phase offset (make it once: it holds the buffers)."""
         return track.Tracks(self.detector(), self.ids(),
-                            [int(math.floor(self.phase_offset(i) * 256 + 0.5)) for i in self.ids()])
+                            [int(math.floor(self.phase_offset(i) * 256 + 0.5))
+                             for i in self.ids()])
 
     def distance_mm(self, beacon_id, index):
         """Range in mm to a beacon for an arrival at window start `index`: the site's speed of
         sound, capture timing and calibration (global scale/offset + the beacon's own offset)."""
         cal = self.calibration
         c = self.capture
-        return ranging.distance_mm(index, self.temp_c, self.rh, c["t0_us"], c["ts_us"], cal["scale"],
+        return ranging.distance_mm(index, self.temp_c, self.rh, c["t0_us"], c["ts_us"],
+                                   cal["scale"],
                                    cal["offset_mm"] + cal["beacon_offset_mm"].get(beacon_id, 0.0))
 
     def to_dict(self):
         cal = self.calibration
         return {"name": self.name, "network": self.network,
-                "beacons": [{"id": b.id, "x_mm": b.x_mm, "y_mm": b.y_mm, "z_mm": b.z_mm} for b in self.beacons],
+                "beacons": [{"id": b.id, "x_mm": b.x_mm, "y_mm": b.y_mm, "z_mm": b.z_mm}
+                            for b in self.beacons],
                 "plane_z_mm": self.plane_z_mm, "fix_height": self.fix_height,
                 "beam_half_angle_deg": self.beam_half_angle_deg, "capture": dict(self.capture),
                 "environment": {"temp_c": self.temp_c, "rh": self.rh},
                 "calibration": {"scale": cal["scale"], "offset_mm": cal["offset_mm"],
-                                "beacon_offset_mm": dict((str(k), v) for k, v in cal["beacon_offset_mm"].items()),
-                                "beacon_phase_offset": dict((str(k), v) for k, v in cal["beacon_phase_offset"].items())},
+                                "beacon_offset_mm": _by_key(cal["beacon_offset_mm"]),
+                                "beacon_phase_offset": _by_key(cal["beacon_phase_offset"])},
                 "grid": [{"name": n, "x_mm": x, "y_mm": y} for n, x, y in self.grid]}
+
+
+def _by_key(d):
+    """{beacon id: v} -> {"<id>": v}, as a JSON object keys it."""
+    return dict((str(k), v) for k, v in d.items())
 
 
 def from_dict(d):
@@ -155,73 +183,104 @@ def from_dict(d):
     for k in d:
         if k not in _TOP:
             raise SiteError("site: unknown field %r (known: %s)" % (k, ", ".join(_TOP)))
-    raw = d.get("beacons")
+    beacons, seen = _beacons(d.get("beacons"))
+    cap = _capture(d.get("capture", {}))
+    env = fields("environment", d.get("environment", {}), {"temp_c": ranging.TEMP_C,
+                                                          "rh": ranging.RH})
+    cal = fields("calibration", d.get("calibration", {}), {"scale": 1.0, "offset_mm": 0.0,
+                                                          "beacon_offset_mm": {},
+                                                          "beacon_phase_offset": {}})
+    offs = _per_beacon("calibration.beacon_offset_mm", cal["beacon_offset_mm"], seen, "mm")
+    phase = _per_beacon("calibration.beacon_phase_offset", cal["beacon_phase_offset"], seen,
+                        "samples")
+    grid = _grid(d.get("grid", []))
+    plane = d.get("plane_z_mm")
+    fix_height = _fix_height(plane, d.get("fix_height", False))
+    name = d.get("name", "site")
+    if not isinstance(name, str):
+        raise SiteError("name: expected a string")
+    # keyword arguments are evaluated in order: the first bad field is the one reported
+    return Site(beacons, name=name,
+                network=number("network", d.get("network", 0), 0, 255, integer=True),
+                plane_z_mm=plane, fix_height=fix_height,
+                beam_half_angle_deg=number("beam_half_angle_deg",
+                                           d.get("beam_half_angle_deg", coverage.HALF_ANGLE_DEG),
+                                           0.1, 89.9),
+                capture=cap, temp_c=number("environment.temp_c", env["temp_c"], -40.0, 80.0),
+                rh=number("environment.rh", env["rh"], 0.0, 100.0),
+                scale=number("calibration.scale", cal["scale"], 0.5, 2.0),
+                offset_mm=number("calibration.offset_mm", cal["offset_mm"], -1000.0, 1000.0),
+                beacon_offset_mm=offs, grid=grid, beacon_phase_offset=phase)
+
+
+def _beacons(raw):
+    """The site file's beacons -> ([Beacon], {id: True})."""
     if not isinstance(raw, list) or len(raw) < 3:
         raise SiteError("beacons: expected a list of 3 or more beacons")
     beacons = []
     seen = {}
     for i, b in enumerate(raw):
         where = "beacons[%d]" % i
-        b = _table(where, b, {"id": None, "x_mm": None, "y_mm": None, "z_mm": 0.0})
-        bid = _number(where + ".id", b["id"], 1, 254, integer=True)
+        b = fields(where, b, {"id": None, "x_mm": None, "y_mm": None, "z_mm": 0.0})
+        bid = number(where + ".id", b["id"], 1, 254, integer=True)
         if bid in seen:
             raise SiteError("%s.id: %d is used twice" % (where, bid))
         seen[bid] = True
-        beacons.append(Beacon(bid, _number(where + ".x_mm", b["x_mm"]), _number(where + ".y_mm", b["y_mm"]),
-                              _number(where + ".z_mm", b["z_mm"])))
-    cap = _table("capture", d.get("capture", {}), CAPTURE_DEFAULTS)
-    _number("capture.n_samples", cap["n_samples"], 2, dsp.MAX_SAMPLES, integer=True)
-    _number("capture.window", cap["window"], 2, dsp.MAX_WINDOW, integer=True)
+        beacons.append(Beacon(bid, number(where + ".x_mm", b["x_mm"]),
+                              number(where + ".y_mm", b["y_mm"]),
+                              number(where + ".z_mm", b["z_mm"])))
+    return beacons, seen
+
+
+def _capture(d):
+    """The site file's capture over CAPTURE_DEFAULTS, each field checked alone, then together."""
+    cap = fields("capture", d, CAPTURE_DEFAULTS)
+    number("capture.n_samples", cap["n_samples"], 2, dsp.MAX_SAMPLES, integer=True)
+    number("capture.window", cap["window"], 2, dsp.MAX_WINDOW, integer=True)
     for k in ("bin", "step"):
-        _number("capture." + k, cap[k], 1, 1 << 16, integer=True)
+        number("capture." + k, cap[k], 1, 1 << 16, integer=True)
     for k in ("ts_us", "t0_us"):
-        _number("capture." + k, cap[k], 0.0)
-    _number("capture.min_snr_db", cap["min_snr_db"], 0.0, dsp.MAX_SNR_DB)
-    if cap["refine"] not in dsp.REFINE:
-        raise SiteError("capture.refine: one of %s, got %r" % (", ".join(dsp.REFINE), cap["refine"]))
+        number("capture." + k, cap[k], 0.0)
+    number("capture.min_snr_db", cap["min_snr_db"], 0.0, dsp.MAX_SNR_DB)
+    one_of("capture.refine", cap["refine"], dsp.REFINE)
     if cap["step"] > 1 and cap["refine"] != "none":
         raise SiteError("capture.refine: needs step 1 (with step %d only \"none\")" % cap["step"])
-    _number("capture.phase_offset", cap["phase_offset"], -1000.0, 1000.0)
-    _number("capture.edge_fraction", cap["edge_fraction"], 0.05, 0.95)
-    _number("capture.phase_min_snr_db", cap["phase_min_snr_db"], 0.0, dsp.MAX_SNR_DB)
+    number("capture.phase_offset", cap["phase_offset"], -1000.0, 1000.0)
+    number("capture.edge_fraction", cap["edge_fraction"], 0.05, 0.95)
+    number("capture.phase_min_snr_db", cap["phase_min_snr_db"], 0.0, dsp.MAX_SNR_DB)
     if cap["ts_us"] <= 0:
         raise SiteError("capture.ts_us: must be > 0")
     if cap["window"] >= cap["n_samples"]:
         raise SiteError("capture.window: must be shorter than n_samples")
     if not 0 < 2 * cap["bin"] < cap["window"]:
         raise SiteError("capture.bin: must lie between 0 and window/2")
-    env = _table("environment", d.get("environment", {}), {"temp_c": ranging.TEMP_C,
-                                                           "rh": ranging.RH})
-    cal = _table("calibration", d.get("calibration", {}),
-                 {"scale": 1.0, "offset_mm": 0.0, "beacon_offset_mm": {}, "beacon_phase_offset": {}})
-    offs = _per_beacon("calibration.beacon_offset_mm", cal["beacon_offset_mm"], seen, "mm")
-    phase = _per_beacon("calibration.beacon_phase_offset", cal["beacon_phase_offset"], seen, "samples")
-    grid = []
-    if not isinstance(d.get("grid", []), list):
+    return cap
+
+
+def _grid(raw):
+    """The site file's grid -> [(name, x_mm, y_mm)]."""
+    if not isinstance(raw, list):
         raise SiteError("grid: expected a list of points")
-    for i, g in enumerate(d.get("grid", [])):
+    grid = []
+    for i, g in enumerate(raw):
         where = "grid[%d]" % i
-        g = _table(where, g, {"name": None, "x_mm": None, "y_mm": None})
+        g = fields(where, g, {"name": None, "x_mm": None, "y_mm": None})
         if not isinstance(g["name"], str):
             raise SiteError(where + ".name: expected a string")
-        grid.append((g["name"], _number(where + ".x_mm", g["x_mm"]), _number(where + ".y_mm", g["y_mm"])))
-    plane = d.get("plane_z_mm")
+        grid.append((g["name"], number(where + ".x_mm", g["x_mm"]),
+                     number(where + ".y_mm", g["y_mm"])))
+    return grid
+
+
+def _fix_height(plane, fix_height):
+    """fix_height, checked against the plane it fixes z to (plane_z_mm, checked here too)."""
     if plane is not None:
-        _number("plane_z_mm", plane)
-    fix_height = d.get("fix_height", False)
+        number("plane_z_mm", plane)
     if type(fix_height) is not bool:
         raise SiteError("fix_height: expected true or false")
     if fix_height and plane is None:
         raise SiteError("fix_height: needs plane_z_mm")
-    name = d.get("name", "site")
-    if not isinstance(name, str):
-        raise SiteError("name: expected a string")
-    return Site(beacons, name, _number("network", d.get("network", 0), 0, 255, integer=True), plane,
-                fix_height, _number("beam_half_angle_deg", d.get("beam_half_angle_deg", coverage.HALF_ANGLE_DEG), 0.1, 89.9),
-                cap, _number("environment.temp_c", env["temp_c"], -40.0, 80.0),
-                _number("environment.rh", env["rh"], 0.0, 100.0),
-                _number("calibration.scale", cal["scale"], 0.5, 2.0),
-                _number("calibration.offset_mm", cal["offset_mm"], -1000.0, 1000.0), offs, grid, phase)
+    return fix_height
 
 
 def _per_beacon(where, d, seen, unit):
@@ -238,7 +297,7 @@ def _per_beacon(where, d, seen, unit):
             raise SiteError("%s: key %r is not a beacon id" % (where, k))
         if bid not in seen:
             raise SiteError("%s: no beacon with id %d" % (where, bid))
-        out[bid] = _number(where + "." + k, v, -1000.0, 1000.0)
+        out[bid] = number(where + "." + k, v, -1000.0, 1000.0)
     return out
 
 
@@ -276,5 +335,6 @@ def preset(name):
     """A built-in site: "paper" is Sukop et al. 2024's test setup (section 3)."""
     if name != "paper":
         raise SiteError("unknown site preset %r (presets: paper)" % (name,))
-    return Site([Beacon(1, 0.0, 0.0, 0.0), Beacon(2, 1800.0, 0.0, 0.0), Beacon(3, 900.0, 1500.0, 0.0)],
-                name="paper", plane_z_mm=2720.0, grid=paper_grid())
+    return Site([Beacon(1, 0.0, 0.0, 0.0), Beacon(2, 1800.0, 0.0, 0.0),
+                 Beacon(3, 900.0, 1500.0, 0.0)], name="paper", plane_z_mm=2720.0,
+                grid=paper_grid())
