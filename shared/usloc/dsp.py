@@ -391,11 +391,32 @@ class Detector:
         is set whenever the edge is found), not only from phase_min_snr_db up."""
         r = self.result
         n = self.n
-        nw = self.window
-        last = n - nw
+        last = n - self.window
         if len(frame) < n:
             r.code = ARRIVAL_SHORT_FRAME
             return r
+        self._magnitudes(frame)
+        if hi < 0 or hi > last:
+            hi = last
+        if lo < 0:
+            lo = 0
+        if lo > hi:
+            lo = hi
+        p = self._peak(lo, hi)
+        no_edge = self._refine_index(frame, p, lo, hi, tracked)
+        if r.snr2_q8 < self.min_snr_q8:  # before "edge": a frame of noise is that first
+            r.code = ARRIVAL_LOW_SNR
+        elif p == lo or p + self.step > hi or no_edge:
+            r.code = ARRIVAL_EDGE
+        else:
+            r.code = ARRIVAL_OK
+        return r
+
+    def _magnitudes(self, frame):
+        # self.mag2 of every window start; result.dc_q8 and result.shift
+        r = self.result
+        n = self.n
+        nw = self.window
         buf = self._buf
         _stats(frame, n, buf)
         r.dc_q8 = (buf[0] << 8) // n
@@ -405,14 +426,15 @@ class Detector:
         while (bound >> shift) > _MAG2_LIMIT:
             shift += 1
         r.shift = shift
+        _sliding(frame, n, nw, self.cos_t, self.sin_t, shift, self.mag2)
+
+    def _peak(self, lo, hi):
+        # the window start p of the largest magnitude in lo..hi; result.peak, peak2, floor2 and
+        # snr2_q8 (= peak2 / floor2)
+        r = self.result
         mag2 = self.mag2
-        _sliding(frame, n, nw, self.cos_t, self.sin_t, shift, mag2)
-        if hi < 0 or hi > last:
-            hi = last
-        if lo < 0:
-            lo = 0
-        if lo > hi:
-            lo = hi
+        nw = self.window
+        last = self.n - nw
         p = _argmax(mag2, lo, hi, self.step)
         r.peak = p
         r.peak2 = mag2[p]
@@ -423,6 +445,14 @@ class Detector:
         else:
             r.floor2 = _mean(mag2, min(p + 3 * nw, last), last + 1)
         r.snr2_q8 = _ratio_q8(r.peak2, r.floor2)
+        return p
+
+    def _refine_index(self, frame, p, lo, hi, tracked):
+        # result.coarse_q8, fine_q8 and index_q8 of the peak p by self.refine; True when an edge
+        # mode finds no rising edge within lo..p
+        r = self.result
+        mag2 = self.mag2
+        nw = self.window
         q8 = p << 8
         mode = self.refine
         inner = mode != REFINE_NONE and lo < p < hi
@@ -437,20 +467,14 @@ class Detector:
         r.coarse_q8 = q8
         r.fine_q8 = -1
         if inner and (mode == REFINE_PHASE or mode == REFINE_EDGE_PHASE):
-            # below phase_min_snr the coarse estimate is too noisy to pick the period; it
-            # stands in, shifted by the same shape constant, so both estimate one quantity
+            # phase only from phase_min_snr up (or tracked); otherwise the coarse estimate
+            # shifted by the same shape constant, so both estimate one quantity
             if not no_edge and (tracked or r.snr2_q8 >= self.phase_min_snr_q8):
                 q8 = self._phase_onset_q8(frame, p, q8 + self.phase_offset_q8)
             else:
                 q8 += self.phase_offset_q8
         r.index_q8 = q8
-        if r.snr2_q8 < self.min_snr_q8:  # before "edge": a frame of noise is that first
-            r.code = ARRIVAL_LOW_SNR
-        elif p == lo or p + self.step > hi or no_edge:
-            r.code = ARRIVAL_EDGE
-        else:
-            r.code = ARRIVAL_OK
-        return r
+        return no_edge
 
     def _phase_onset_q8(self, frame, p, target_q8):
         # A burst sin(w (k - s)) gives the bin phase pi/2 + w s: s modulo one period P. Take the
