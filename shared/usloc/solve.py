@@ -132,9 +132,10 @@ def _inverse(a):
         return None
     c11 = (a[0][0] * a[2][2] - a[0][2] * a[2][0]) / det
     c12 = (a[0][1] * a[2][0] - a[0][0] * a[2][1]) / det
+    c22 = (a[0][0] * a[1][1] - a[0][1] * a[1][0]) / det
     c01 /= det
     c02 /= det
-    return ((c00 / det, c01, c02), (c01, c11, c12), (c02, c12, (a[0][0] * a[1][1] - a[0][1] * a[1][0]) / det))
+    return ((c00 / det, c01, c02), (c01, c11, c12), (c02, c12, c22))
 
 
 def _solve_sym(a, g):
@@ -157,7 +158,10 @@ def _normal(b, p, dim):
     """J^T J and the unit vectors to p (rows of J) for the first dim coordinates."""
     rows = [_unit(_sub(p, bi)) for bi in b]
     a = [[0.0] * dim for _ in range(dim)]
-    for r in rows:  # plain loops: generators would allocate on the board
+    # accumulated in place: a sum() over a generator per entry would add a generator object
+    # per entry to the float products' own allocations (each float is a heap object on the
+    # board; this solver allocates per fix, unlike the detector)
+    for r in rows:
         for c in range(dim):
             ac = a[c]
             rc = r[c]
@@ -199,7 +203,9 @@ def _start(b, d, side):
     uv = [(_dot(bi, ex), _dot(bi, ey)) for bi in b]
     a = [[sum(q[0] * q[0] for q in uv), sum(q[0] * q[1] for q in uv)],
          [sum(q[0] * q[1] for q in uv), sum(q[1] * q[1] for q in uv)]]
-    sol = _solve_sym(a, [sum(uv[i][0] * g[i] for i in range(n)), sum(uv[i][1] * g[i] for i in range(n))])
+    gu = sum(uv[i][0] * g[i] for i in range(n))
+    gv = sum(uv[i][1] * g[i] for i in range(n))
+    sol = _solve_sym(a, [gu, gv])
     if sol is None:
         return "degenerate"
     u, v = sol
@@ -256,55 +262,94 @@ def locate(beacons, distances_mm, method="lsq", height_mm=None, side=1, max_resi
     fix = Fix(method)
     n = len(beacons)
     fix.n = n
-    if n < 3 or n != len(distances_mm):
-        return _fail(fix, "count")
-    for di in distances_mm:
-        if not _finite(di) or not 0 < di < MAX_RANGE_MM:
-            return _fail(fix, "bad_range")
-    for bi in beacons:
-        if len(bi) != 3 or max(abs(bi[0]), abs(bi[1]), abs(bi[2])) >= MAX_RANGE_MM or not (
-                _finite(bi[0]) and _finite(bi[1]) and _finite(bi[2])):
-            return _fail(fix, "degenerate")
-    if height_mm is not None and not _finite(height_mm):
-        return _fail(fix, "bad_range")
+    reason = _bad_input(beacons, distances_mm, height_mm)
+    if reason is not None:
+        return _fail(fix, reason)
     # centred metres: keeps float32 sums of squares small and well-conditioned
     c = [sum(bi[e] for bi in beacons) / n for e in range(3)]
     b = [((bi[0] - c[0]) * 1e-3, (bi[1] - c[1]) * 1e-3, (bi[2] - c[2]) * 1e-3) for bi in beacons]
     d = [di * 1e-3 for di in distances_mm]
     tol = max_residual_mm * 1e-3
+    reason = _apart(b, d, tol)
+    if reason is not None:
+        return _fail(fix, reason)
+    if method == "lsq":
+        p = _lsq(fix, b, d, c, side, height_mm, tol, max_iter)
+    else:
+        p = _frames(b, d, method, side)
+    if isinstance(p, str):
+        return _fail(fix, p)
+    return _finish(fix, b, d, c, p, 3 if height_mm is None else 2, max_residual_mm)
+
+
+def _bad_input(beacons, distances_mm, height_mm):
+    """Why these inputs give no fix ("count", "bad_range", "degenerate"), or None."""
+    n = len(beacons)
+    if n < 3 or n != len(distances_mm):
+        return "count"
+    for di in distances_mm:
+        if not _finite(di) or not 0 < di < MAX_RANGE_MM:
+            return "bad_range"
+    for bi in beacons:
+        if len(bi) != 3 or max(abs(bi[0]), abs(bi[1]), abs(bi[2])) >= MAX_RANGE_MM or not (
+                _finite(bi[0]) and _finite(bi[1]) and _finite(bi[2])):
+            return "degenerate"
+    if height_mm is not None and not _finite(height_mm):
+        return "bad_range"
+    return None
+
+
+def _apart(b, d, tol):
+    """"degenerate" when two beacons coincide, "no_intersection" when two spheres miss each
+    other by more than tol (|d_i - d_j| <= |b_i - b_j| <= d_i + d_j within tol), else None."""
+    n = len(b)
     for i in range(n):
         for j in range(i + 1, n):
             bij = _norm(_sub(b[i], b[j]))
             if bij == 0:
-                return _fail(fix, "degenerate")
+                return "degenerate"
             if abs(d[i] - d[j]) > bij + tol or d[i] + d[j] < bij - tol:
-                return _fail(fix, "no_intersection")
-    if method == "lsq":
-        start = _start(b, d, side)
-        if isinstance(start, str):
-            return _fail(fix, start)
-        p, w2 = start
-        p = list(p)
-        dim = 3
-        if height_mm is not None:
-            p[2] = (height_mm - c[2]) * 1e-3
-            dim = 2
-        elif w2 < -tol * tol:
-            return _fail(fix, "no_intersection")
-        res = _gauss_newton(b, d, p, dim, max_iter)
-        if isinstance(res, str):
-            return _fail(fix, res)
-        p, fix.iterations = res
-    else:
-        order = ((0, 1, 2),) if method == "closed" else ((0, 1, 2), (1, 2, 0), (2, 0, 1))
-        pts = []
-        for i, j, k in order:
-            q = _trilaterate(b, d, i, j, k, side)
-            if isinstance(q, str):
-                return _fail(fix, q)
-            pts.append(q)
-        p = [sum(q[e] for q in pts) / len(pts) for e in range(3)]
-        dim = 3
+                return "no_intersection"
+    return None
+
+
+def _lsq(fix, b, d, c, side, height_mm, tol, max_iter):
+    """Gauss-Newton from the linearised start, z fixed at height_mm (mm) when given: the point
+    (a list, centred metres) or a reason; sets fix.iterations."""
+    start = _start(b, d, side)
+    if isinstance(start, str):
+        return start
+    p, w2 = start
+    p = list(p)
+    dim = 3
+    if height_mm is not None:
+        p[2] = (height_mm - c[2]) * 1e-3
+        dim = 2
+    elif w2 < -tol * tol:
+        return "no_intersection"
+    res = _gauss_newton(b, d, p, dim, max_iter)
+    if isinstance(res, str):
+        return res
+    p, fix.iterations = res
+    return p
+
+
+def _frames(b, d, method, side):
+    """Paper eq. (3)-(5) in one frame ("closed") or the mean over the three ("three_frame"):
+    the point (a list, centred metres) or a reason."""
+    order = ((0, 1, 2),) if method == "closed" else ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+    pts = []
+    for i, j, k in order:
+        q = _trilaterate(b, d, i, j, k, side)
+        if isinstance(q, str):
+            return q
+        pts.append(q)
+    return [sum(q[e] for q in pts) / len(pts) for e in range(3)]
+
+
+def _finish(fix, b, d, c, p, dim, max_residual_mm):
+    """fix from the point p (centred metres): gdop, residuals, mm coordinates, ok or why not."""
+    n = len(b)
     inv = _inverse(_normal(b, p, dim)[0])
     if inv is None:
         return _fail(fix, "degenerate")
