@@ -1,21 +1,19 @@
-"""Carrier-phase tracking of one beacon's range across triggers.
+"""Carrier-phase tracking of one beacon's range across triggers (a Hatch filter).
 
-The phase of the 40 kHz bin gives an arrival modulo one period (6.25 samples, 8.6 mm at 20 C);
-a lone frame picks the period from its coarse estimate (the magnitude's edge), which at the beam
-edges (SNR 24-28 dB) is 3-4 samples rms off, so a third of such frames slip a period. A tag that
-ranges the same beacon again and again knows better, as a GNSS receiver smooths its code with its
-carrier (the Hatch filter): between triggers the range moves far less than half a period once the
-motion is predicted (a robot at 1 m/s, a fix every 41 ms: 41 mm, predicted from the smoothed
-velocity to a few mm), so the phase arrivals form one continuous carrier track, and
-coarse - carrier is the same whole number of periods on every trigger, plus noise. Its running
-mean (1/n up to `settle` arrivals, then a 1/settle average) picks the period, 1/sqrt(n) steadier
-than one frame, and its standard error says when that period is sure (`settled`). The first
-`acquire` arrivals are unwrapped along the coarse estimates' slope (the tag may be moving);
-then each phase takes the period nearest an alpha-beta prediction, pulled towards the frame's
-coarse estimate by their variances, and a slip of that carrier track (the coarse estimates a
-whole period away twice in a row) moves it at once. The lock drops after lost_after arrivals in
-a row that fail or whose coarse estimate disagrees by more than two periods (the robot lifted,
-a new beacon).
+The phase of the 40 kHz bin gives an arrival modulo one period P (6.25 samples, 8.6 mm at 20 C);
+the coarse estimate (the magnitude's edge) says which period, with a noise of samples. Between
+triggers the range moves far less than P/2 once the motion is predicted, so the phase arrivals
+form one continuous carrier track, and coarse - carrier is the same whole number of periods on
+every trigger, plus the coarse estimate's noise. Its running mean (1/n up to `settle` arrivals,
+then 1/settle) picks the period, 1/sqrt(n) steadier than one frame; its standard error says
+when that period is sure (`settled`).
+
+Acquiring (the first `acquire` arrivals): the phases unwrapped along the coarse estimates'
+slope. Locked: each phase takes the period nearest an alpha-beta prediction, pulled towards the
+frame's coarse estimate by their variances; a coarse estimate a whole period off twice in a row
+is a carrier slip and moves the track at once; lost_after arrivals in a row that fail or
+disagree by more than 2 P reset it. Why the gains and thresholds are what they are:
+docs/twin.md, "Why the tracker and the detector are tuned as they are".
 
 Integers throughout (samples x 256): board-safe and allocation-free.
 
@@ -52,7 +50,7 @@ class Track:
         self.count = 0  # acquiring: arrivals gathered; locked: the weight of amb_q8's mean
         self.pos_q8 = 0  # smoothed arrival and its change per trigger (the alpha-beta filter
         self.vel_q8 = 0  # that predicts the next arrival: see step)
-        self.amb_q8 = 0  # mean of (coarse + offset - carrier track): the period's error, |.| <= per/2
+        self.amb_q8 = 0  # mean of coarse + offset - carrier: the period's error, |.| <= per/2
         self.var_q8 = 0  # and the variance of its terms (samples x 256, squared)
         self.ivar_q8 = 0  # variance of the alpha-beta prediction's error (its innovations)
         self.bad = 0  # consecutive failed or disagreeing arrivals
@@ -61,10 +59,11 @@ class Track:
 
     def _acquire(self):
         # The arrivals so far as one carrier track: each phase onset on the period nearest the
-        # previous one moved by the coarse estimates' slope (the tag may be moving; a slope
-        # within three times its own noise is taken as 0, so a standing tag's track never drifts).
-        # Then the period nearest the mean of coarse - carrier over all of them: the same
-        # 1/n mean the locked track keeps. Returns the last arrival on that period.
+        # previous one plus s, the coarse estimates' least-squares slope (s = 0 unless
+        # s^2 > 9 var(s): a slope within 3 sigma of 0 is noise, and a standing tag's track must
+        # not drift with it). Then the whole periods nearest the mean amb of coarse - carrier,
+        # leaving amb in [-P/2, P/2]: the 1/n mean the locked track goes on with. Returns the
+        # last arrival on that period.
         n = self.count
         a = self._acq
         car = self._car
@@ -124,31 +123,27 @@ class Track:
                 self.ivar_q8 = (per >> 3) * (per >> 3)  # the prediction's variance, to be learnt
             self._judge()
             return idx
-        pred = self.pos_q8 + self.vel_q8
-        # the period nearest the best guess of this arrival: the prediction, pulled towards
-        # what this frame's coarse estimate says by how sure each is (their variances, once
-        # 2 * acquire arrivals have measured them), so a prediction gone wrong at a turn is
-        # caught where the coarse estimate is steady
+        pred = self.pos_q8 + self.vel_q8  # prediction x- = x + v
+        # the period nearest x- + w (c - amb - x-), w = ivar / (ivar + var) (x256): the
+        # prediction and this frame's coarse estimate weighed by their variances; w = 0 until
+        # 2 * acquire arrivals have measured them
         iv = self.ivar_q8
         w = (iv << 8) // (iv + self.var_q8 + 1) if self.count >= 2 * self.acquire else 0
         idx = pick_q8(fine_q8, pred + (((c - self.amb_q8 - pred) * w) >> 8), per)
-        e = c - idx - self.amb_q8  # this arrival's coarse estimate against the track's mean
+        e = c - idx - self.amb_q8  # residual of coarse - carrier against its mean amb
         if abs(e) > 2 * per:
-            # an outlier (a 4-sigma coarse estimate at the beam edge, an echo), a jump, or a
-            # track lost to motion it could not follow: until lost_after in a row say it has
-            # gone, a settled track's own pick stands (an outlier is likelier than its loss);
-            # an unsettled one gives way to the frame's own pick where the coarse estimate is
-            # sure enough (4 sigma of its spread) to say the track is wrong
+            # |e| > 2 P: an outlier, a jump or a lost track, a miss towards lost_after. The
+            # track's pick stands while settled; an unsettled track gives way to the frame's
+            # own pick (c - amb) when e is beyond 4 sigma (e^2 > 16 var)
             self._miss()
             self.pos_q8 = pred
             own = not self.settled and e * e > 16 * self.var_q8
             self.settled = False
             return pick_q8(fine_q8, c - self.amb_q8, per) if own else idx
         self.bad = 0
-        # a whole period off, at 4 sigma of the spread so far (once that is known from settle/2
-        # arrivals): a carrier slip (the prediction was over half a period off: a jolt) or one
-        # bad coarse estimate. Held out; a second one in a row the same way is a slip, and the
-        # track moves at once (the mean alone would take ~settle / 2 arrivals).
+        # k = round(e / P) != 0 beyond 4 sigma, once 2 count >= settle: a carrier slip or one
+        # bad coarse estimate. The first is held out (x- kept, not settled); a second in a row
+        # with the same k is a slip: this arrival moves by k P
         k = (e + (per >> 1)) // per
         if k and e * e > 16 * self.var_q8 and 2 * self.count >= self.settle:
             if k != self._slip:
@@ -159,22 +154,21 @@ class Track:
             idx += k * per
             e -= k * per
         self._slip = 0
-        # the innovation, clipped to half a period (the most a pick nearest the prediction
-        # gives): one moved a period by the coarse estimates must not throw the velocity. A
-        # quarter-period clip kept a robot circling at 1 sample/trigger^2 from being followed
+        # innovation r = idx - x-, clipped to [-P/2, P/2] (the most a pick nearest x- gives),
+        # so an arrival moved by k P does not enter the velocity
         r = min(max(idx - pred, -(per >> 1)), per >> 1)
-        self.ivar_q8 += (r * r - self.ivar_q8) >> 4
-        # gains 1/2, 1/2: a jitter outlier must not throw the next prediction half a period off,
-        # nor may a robot circling at 0.5 m/s lag it (beta 1/4 lagged its range's turns by 2
-        # samples; an alpha-beta-gamma filter slipped more standing still, by its noise)
+        self.ivar_q8 += (r * r - self.ivar_q8) >> 4  # ivar: running mean of r^2, weight 1/16
+        # alpha-beta update, alpha = beta = 1/2: x = x- + r / 2, v = v + r / 2
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 1
+        # Welford's running mean and variance of e, n = count (capped at settle: from then on
+        # an exponential average): amb = amb + e / n, var = var + (e (e - e / n) - var) / n
         if self.count < self.settle:
             self.count += 1
         self.amb_q8 += e // self.count
         self.var_q8 += (e * (e - e // self.count) - self.var_q8) // self.count
-        # the coarse estimates' mean sits over half a period away: the track is on the wrong
-        # period; move it, and this arrival with it
+        # invariant |amb| <= P/2: a mean beyond it puts the track one period off; move the
+        # track and this arrival by P
         if self.amb_q8 > per >> 1:
             idx += per
             self.pos_q8 += per
@@ -209,9 +203,14 @@ class Tracks:
         self.det = detector
         self.ids = list(ids)
         phase = detector.refine in (REFINE_PHASE, REFINE_EDGE_PHASE)
-        # each beacon's phase offset (its transducer pair's own shape constant), else the detector's
-        offs = list(offsets_q8) if offsets_q8 is not None else [detector.phase_offset_q8] * len(self.ids)
-        self.tracks = [Track(detector.period_q8, offs[j]) if phase else None for j in range(len(self.ids))]
+        # each beacon's phase offset (its transducer pair's own shape constant), else the
+        # detector's
+        if offsets_q8 is not None:
+            offs = list(offsets_q8)
+        else:
+            offs = [detector.phase_offset_q8] * len(self.ids)
+        self.tracks = [Track(detector.period_q8, offs[j]) if phase else None
+                       for j in range(len(self.ids))]
         self.settled = False  # the last detect's arrival: ok and its period sure (Track.settled)
 
     def detect(self, beacon_id, frame):
