@@ -24,7 +24,8 @@ class BoardHardware:
         self._adccap = adccap
         adccap.init(Pin(pins["adc"]))
         spi = SPI(pins["spi"], baudrate=8000000, polarity=0, phase=0)
-        self.radio = nrf24.Trigger(spi, Pin(pins["cs"]), Pin(pins["ce"]), radio.CHANNEL, radio.ADDRESS)
+        self.radio = nrf24.Trigger(spi, Pin(pins["cs"]), Pin(pins["ce"]), radio.CHANNEL,
+                                   radio.ADDRESS)
         self._buf = None
 
     def now_us(self):

@@ -64,7 +64,8 @@ class VirtualHardware:
         got = self._sock.readinto(buf)
         self.t_us = (self.t_us + self.period) & _MASK
         if self.realtime:
-            ahead = time.ticks_diff(self.t_us, time.ticks_diff(time.ticks_us(), self._wall0) & _MASK)
+            wall = time.ticks_diff(time.ticks_us(), self._wall0) & _MASK
+            ahead = time.ticks_diff(self.t_us, wall)
             if 0 < ahead < 1000000:
                 time.sleep_us(ahead)
         return buf if got == len(buf) else None

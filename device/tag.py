@@ -48,8 +48,9 @@ def tracking_period_us(site, ranges_mm, margin_samples=50):
     cal = site.calibration
     total = 0.0
     for bid, d in ranges_mm:
-        index = ranging.index_for_distance(d, site.temp_c, site.rh, c["t0_us"], c["ts_us"], cal["scale"],
-                                           cal["offset_mm"] + cal["beacon_offset_mm"].get(bid, 0.0))
+        off = cal["offset_mm"] + cal["beacon_offset_mm"].get(bid, 0.0)
+        index = ranging.index_for_distance(d, site.temp_c, site.rh, c["t0_us"], c["ts_us"],
+                                           cal["scale"], off)
         total += (index + margin_samples + c["window"]) * c["ts_us"]
     return total
 
@@ -236,7 +237,8 @@ class Tag:
                     if g > best_g:
                         best_g = g
                         best = [cands[a], cands[b], cands[c]]
-        if cur is not None and geometry([self.pos[i] for i in cur[:3]], p) >= KEEP_FRACTION * best_g:
+        if (cur is not None
+                and geometry([self.pos[i] for i in cur[:3]], p) >= KEEP_FRACTION * best_g):
             best = cur[:3]
         return best
 
@@ -299,11 +301,12 @@ class Tag:
             if fix.ok:
                 p = (fix.x, fix.y, fix.z)
                 a = self.site.beam_half_angle_deg
-                silent = [self.ids[k] for k in range(n)
-                          if self.reasons[k] is not None and coverage.covers(self.pos[self.ids[k]], p, a)]
+                silent = [self.ids[k] for k in range(n) if self.reasons[k] is not None
+                          and coverage.covers(self.pos[self.ids[k]], p, a)]
                 answered = sum(1 for k in range(n) if self.reasons[k] is None)
-                self.notice(b"WARN" if silent else b"INFO", "scan: %d of %d answered; left out: %s" % (
-                    answered, n, " ".join(str(i) for i in silent) or "none"))
+                left = " ".join(str(i) for i in silent) or "none"
+                self.notice(b"WARN" if silent else b"INFO",
+                            "scan: %d of %d answered; left out: %s" % (answered, n, left))
             self.dropped = silent
             self.misses = {}
             self.current = []
@@ -313,8 +316,8 @@ class Tag:
                 self.misses[b] = 0 if self.reasons[k] is None else self.misses.get(b, 0) + 1
                 if self.misses[b] >= DROP_AFTER_MISSES and b not in self.dropped:
                     self.dropped.append(b)
-                    self.notice(b"WARN", "beacon %d: no answer %d times, left out until the next scan"
-                                % (b, DROP_AFTER_MISSES))
+                    self.notice(b"WARN", "beacon %d: no answer %d times, left out until the next "
+                                "scan" % (b, DROP_AFTER_MISSES))
         if fix.ok:
             self.last = (fix.x, fix.y, fix.z)
             self.invalid = 0
@@ -376,8 +379,8 @@ def main(config_path="tag.json"):
             time.sleep(1)
     hw = make_hardware(cfg, site.capture, notify)
     tag = Tag(site, hw, out, cfg, enc)
-    tag.notice(b"INFO", "usloc tag: site %s, %d beacons, output %s" % (site.name, len(site.beacons),
-                                                                        cfg["output"]))
+    tag.notice(b"INFO", "usloc tag: site %s, %d beacons, output %s"
+               % (site.name, len(site.beacons), cfg["output"]))
     total = cfg["fixes"]  # < 0: for ever
     while total < 0 or tag.fixes < total:
         try:

@@ -123,7 +123,8 @@ def test_parabola_and_argmax():
 
 
 def test_snr_matches_theory():
-    # burst A sin: |Y| = A N / 2; white noise std s (plus rounding, 1/12 LSB^2): rms |Y| = s sqrt(N)
+    # burst A sin: |Y| = A N / 2; white noise std s (plus rounding, 1/12 LSB^2):
+    # rms |Y| = s sqrt(N)
     amp, std = 40.0, 3.0
     r = dsp.Detector().detect(bytes(burst(1800.2, amp=amp, noise_lsb=std, seed=11)))
     expect_db = 20 * math.log10((amp * N / 2) / (math.sqrt(std ** 2 + 1 / 12) * math.sqrt(N)))
@@ -137,7 +138,8 @@ def test_twiddles_are_the_same_in_float32():
     # (numpy float32 scalars), the integers must be the ones CPython's doubles give
     import types
     f32 = types.SimpleNamespace(pi=np.float32(math.pi), floor=lambda v: np.floor(np.float32(v)),
-                                cos=lambda v: np.cos(np.float32(v)), sin=lambda v: np.sin(np.float32(v)))
+                                cos=lambda v: np.cos(np.float32(v)),
+                                sin=lambda v: np.sin(np.float32(v)))
     want = dsp.twiddles(N, K)
     real = dsp.math
     try:
@@ -196,4 +198,5 @@ def test_arrival_convenience_matches_detector():
     f = bytes(burst(1400.2, amp=20, noise_lsb=2))
     a = dsp.arrival(f, refine="phase")
     b = dsp.Detector(refine="phase").detect(f)
-    assert (a.index_q8, a.peak2, a.floor2, a.snr2_q8, a.ok) == (b.index_q8, b.peak2, b.floor2, b.snr2_q8, b.ok)
+    assert ((a.index_q8, a.peak2, a.floor2, a.snr2_q8, a.ok)
+            == (b.index_q8, b.peak2, b.floor2, b.snr2_q8, b.ok))

@@ -6,7 +6,8 @@ from synth import burst, noise
 
 def test_detect_allocates_nothing_on_micropython(tmp_path):
     path = tmp_path / "frames.bin"
-    path.write_bytes(bytes(burst(1000.3, amp=30, noise_lsb=3)) + bytes(noise(std=4)) + bytes(burst(-10.0, amp=30)))
+    path.write_bytes(bytes(burst(1000.3, amp=30, noise_lsb=3)) + bytes(noise(std=4))
+                     + bytes(burst(-10.0, amp=30)))
     out = run_micropython("""
 import gc
 from usloc import dsp

@@ -28,7 +28,8 @@ def worst_frames():
     out["max_re"] = np.where(c[idx] > 0, 255, 0).astype(np.uint8)
     out["max_im"] = np.where(s[idx] > 0, 255, 0).astype(np.uint8)
     out["min_re"] = np.where(c[idx] < 0, 255, 0).astype(np.uint8)
-    out["square_40k"] = np.where(np.sin(2 * np.pi * 40e3 * (np.arange(2700) + 0.5) / 250e3) > 0, 255, 0).astype(np.uint8)
+    phase = 2 * np.pi * 40e3 * (np.arange(2700) + 0.5) / 250e3
+    out["square_40k"] = np.where(np.sin(phase) > 0, 255, 0).astype(np.uint8)
     out["clipped_burst"] = burst(1000.0, amp=400)
     out["steps"] = np.repeat([0, 255], 1350).astype(np.uint8)
     return out
@@ -104,6 +105,7 @@ def test_helper_kernels_at_their_limits():
     # the ratio's intermediates: (r << 8) with r < den < 2^22
     assert dsp._ratio_q8(top, 1) == 1 << 29  # clipped
     assert dsp._ratio_q8(top, top) == 256
-    assert dsp._ratio_q8(top - 1, (top >> 1) + 1) == 511  # (2^30 - 2) / (2^29) * 256 = 511.99.. -> 511
+    # (2^30 - 2) / (2^29) * 256 = 511.99.. -> 511
+    assert dsp._ratio_q8(top - 1, (top >> 1) + 1) == 511
     assert dsp._isqrt(top) == 32767
     assert dsp._vertex_q8(32767 - 200, 32767, 32767 - 100) == 128 * 100 // 300

@@ -66,7 +66,8 @@ def test_compiles_for_cortex_m4f(path, tmp_path):
     exe = venv_tool("mpy-cross")
     assert exe, "mpy-cross is not installed (pip install mpy-cross)"
     out = tmp_path / "out.mpy"
-    p = subprocess.run([exe, "-march=armv7emsp", "-o", str(out), path], capture_output=True, text=True)
+    p = subprocess.run([exe, "-march=armv7emsp", "-o", str(out), path], capture_output=True,
+                       text=True)
     assert p.returncode == 0, p.stderr
     data = out.read_bytes()
     assert data[0] == ord("M") and data[1] == 6  # mpy format v6
@@ -88,9 +89,11 @@ def test_deploy_refuses_a_board_whose_mpy_sub_version_differs(monkeypatch):
 
 
 @pytest.mark.parametrize("answer, message", [
-    (subprocess.TimeoutExpired("mpremote", 60), "mpremote exec import sys; print(getattr(sys.implementation, "
-                                                "'_mpy', 0)): no answer within 60 s"),
-    (subprocess.CompletedProcess("mpremote", 0, "", ""), "the board did not report its .mpy version (got '')")])
+    (subprocess.TimeoutExpired("mpremote", 60),
+     "mpremote exec import sys; print(getattr(sys.implementation, '_mpy', 0)): no answer within "
+     "60 s"),
+    (subprocess.CompletedProcess("mpremote", 0, "", ""),
+     "the board did not report its .mpy version (got '')")])
 def test_a_board_that_does_not_answer_is_a_deploy_error(monkeypatch, answer, message):
     from usloc_desktop.board import deploy
 

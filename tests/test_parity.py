@@ -34,7 +34,8 @@ for k in range(len(data) // 2700):
     frame = data[k * 2700:(k + 1) * 2700]
     for det in dets:
         r = det.detect(frame)
-        print(k, r.peak, r.index_q8, r.coarse_q8, r.peak2, r.floor2, r.snr2_q8, r.shift, r.dc_q8, r.code)
+        print(k, r.peak, r.index_q8, r.coarse_q8, r.peak2, r.floor2, r.snr2_q8, r.shift, r.dc_q8,
+              r.code)
     out.write(det.mag2)
 out.close()
 # proof that the kernels are viper machine code here: a viper int argument is a machine word,
@@ -46,7 +47,8 @@ print("viper", dsp._isqrt(2 ** 64 + 16))
 def test_dsp_integers_identical(tmp_path):
     fr = frames()
     (tmp_path / "frames.bin").write_bytes(b"".join(bytes(f) for f in fr))
-    out = run_micropython(MP_DSP % (MODES, str(tmp_path / "frames.bin"), str(tmp_path / "mag2.bin")))
+    out = run_micropython(MP_DSP % (MODES, str(tmp_path / "frames.bin"),
+                                    str(tmp_path / "mag2.bin")))
     lines = out.split("\n")
     assert lines[-2] == "viper 4"
     dets = [dsp.Detector(refine=m) for m in MODES] + [dsp.Detector(step=62, refine="none")]
@@ -55,8 +57,9 @@ def test_dsp_integers_identical(tmp_path):
     for k, f in enumerate(fr):
         for det in dets:
             r = det.detect(bytes(f))
-            expect.append("%d %d %d %d %d %d %d %d %d %d" % (k, r.peak, r.index_q8, r.coarse_q8, r.peak2,
-                                                              r.floor2, r.snr2_q8, r.shift, r.dc_q8, r.code))
+            expect.append("%d %d %d %d %d %d %d %d %d %d" % (
+                k, r.peak, r.index_q8, r.coarse_q8, r.peak2, r.floor2, r.snr2_q8, r.shift, r.dc_q8,
+                r.code))
         mag2 += bytes(det.mag2)
     assert lines[:-2] == expect
     assert (tmp_path / "mag2.bin").read_bytes() == mag2
@@ -77,7 +80,8 @@ with open(%r) as f:
         if method == "lsq25":
             method, height = "lsq", 2720.0
         r = solve.locate(B, d, method=method, height_mm=height)
-        print(struct.pack("<6d", r.x, r.y, r.z, r.residual_mm, r.gdop, 1.0 if r.ok else 0.0).hex(), r.reason)
+        print(struct.pack("<6d", r.x, r.y, r.z, r.residual_mm, r.gdop,
+                          1.0 if r.ok else 0.0).hex(), r.reason)
 """
 
 
@@ -92,7 +96,8 @@ def test_solver_floats_agree(tmp_path):
             for method in ("lsq", "closed", "three_frame", "lsq25"):
                 cases.append((d, method))
     cases.append(([100.0, 100.0, 100.0], "lsq"))  # no intersection
-    (tmp_path / "ranges.txt").write_text("".join("%s %s\n" % (struct.pack("<3d", *d).hex(), m) for d, m in cases))
+    (tmp_path / "ranges.txt").write_text("".join("%s %s\n" % (struct.pack("<3d", *d).hex(), m)
+                                                 for d, m in cases))
     out = run_micropython(MP_SOLVE % (beacons, str(tmp_path / "ranges.txt"))).split("\n")[:-1]
     assert len(out) == len(cases)
     for (d, method), line in zip(cases, out):

@@ -29,7 +29,8 @@ def crc16_modbus_bitwise(data):
 
 def sentence(enc=None):
     enc = enc or records.Encoder()
-    n = enc.fix_sentence(123456, 7, True, b"ok", True, 900.25, -1.5, 2720.0, 0.5, 3, IDS, VALUES, REASONS)
+    n = enc.fix_sentence(123456, 7, True, b"ok", True, 900.25, -1.5, 2720.0, 0.5, 3, IDS, VALUES,
+                         REASONS)
     return bytes(enc.text_view(n))
 
 
@@ -39,15 +40,16 @@ def test_crc_catalogue_check_values():
 
 
 def test_fix_sentence_is_the_documented_text():
-    body = b"USLOC,123456,7,1,ok,1,900.250000,-1.500000,2720.000000,0.500,3,1,2720.250000,2,3001.500000,3,low_snr"
+    body = (b"USLOC,123456,7,1,ok,1,900.250000,-1.500000,2720.000000,0.500,3,1,2720.250000,2,"
+            b"3001.500000,3,low_snr")
     xor = functools.reduce(lambda a, b: a ^ b, body)
     assert sentence() == b"$" + body + b"*%02X\r\n" % xor
 
 
 def test_fix_sentence_round_trips():
     r = stream.decode_sentence(sentence())
-    assert r == {"type": "fix", "t_ms": 123456, "seq": 7, "valid": True, "reason": "ok", "settled": True,
-                 "x_mm": 900.25, "y_mm": -1.5, "z_mm": 2720.0, "residual_mm": 0.5,
+    assert r == {"type": "fix", "t_ms": 123456, "seq": 7, "valid": True, "reason": "ok",
+                 "settled": True, "x_mm": 900.25, "y_mm": -1.5, "z_mm": 2720.0, "residual_mm": 0.5,
                  "beacons": [{"id": 1, "distance_mm": 2720.25, "reason": "ok"},
                              {"id": 2, "distance_mm": 3001.5, "reason": "ok"},
                              {"id": 3, "distance_mm": None, "reason": "low_snr"}]}
@@ -55,8 +57,9 @@ def test_fix_sentence_round_trips():
 
 def test_fixed_point_rounding_carries_and_keeps_six_decimals():
     enc = records.Encoder()
-    for x, text in ((0.9999996, b"1.000000"), (-0.0000004, b"-0.000000"), (12.0000005, b"12.000001"),
-                    (2719.9999999, b"2720.000000"), (1e12, b"1000000000.000000")):
+    for x, text in ((0.9999996, b"1.000000"), (-0.0000004, b"-0.000000"),
+                    (12.0000005, b"12.000001"), (2719.9999999, b"2720.000000"),
+                    (1e12, b"1000000000.000000")):
         n = enc.fix_sentence(0, 0, False, b"count", False, x, 0.0, 0.0, 0.0, 0, [], [], [])
         assert bytes(enc.text_view(n)).split(b",")[6] == text, x
 
@@ -64,11 +67,12 @@ def test_fixed_point_rounding_carries_and_keeps_six_decimals():
 def test_the_longest_sentence_fits_and_reads_back():
     enc = records.Encoder()
     big = -5.0e9  # beyond the clamp: printed as -1000000000.000000
-    n = enc.fix_sentence(2 ** 32 - 1, 65535, False, b"no_convergence", True, big, big, big, big, 16, [254] * 16,
-                         [big] * 16, [None] * 16)
+    n = enc.fix_sentence(2 ** 32 - 1, 65535, False, b"no_convergence", True, big, big, big, big,
+                         16, [254] * 16, [big] * 16, [None] * 16)
     assert n == records.TEXT_MAX == 491
     rec = stream.StreamParser().feed(bytes(enc.text_view(n)))[0]
-    assert (rec["t_ms"], rec["seq"], rec["x_mm"], rec["residual_mm"]) == (2 ** 32 - 1, 65535, -1.0e9, -1.0e9)
+    assert ((rec["t_ms"], rec["seq"], rec["x_mm"], rec["residual_mm"])
+            == (2 ** 32 - 1, 65535, -1.0e9, -1.0e9))
     assert [(b["id"], b["distance_mm"]) for b in rec["beacons"]] == [(254, -1.0e9)] * 16
 
 
@@ -89,7 +93,8 @@ def test_notice_escapes_framing_characters():
     enc = records.Encoder()
     n = enc.notice(5, b"WARN", "beacon 7: no answer $*\n, dropped")
     r = stream.decode_sentence(bytes(enc.text_view(n)))
-    assert r == {"type": "notice", "t_ms": 5, "level": "WARN", "message": "beacon 7: no answer ???, dropped"}
+    assert r == {"type": "notice", "t_ms": 5, "level": "WARN",
+                 "message": "beacon 7: no answer ???, dropped"}
 
 
 def test_marvelmind_position_reads_with_the_public_client_format():
@@ -140,7 +145,8 @@ def _stream_of(rng, count):
         x, y, z = rng.uniform(-5000, 5000), rng.uniform(-5000, 5000), rng.uniform(0, 4000)
         kind = k % 3
         if kind == 0:
-            n = enc.fix_sentence(k, k, True, b"ok", k % 2 == 0, x, y, z, 0.25, 3, IDS, [x, y, z], [None] * 3)
+            n = enc.fix_sentence(k, k, True, b"ok", k % 2 == 0, x, y, z, 0.25, 3, IDS, [x, y, z],
+                                 [None] * 3)
             data = bytes(enc.text_view(n))
         elif kind == 1:
             data = bytes(enc.binary_view(enc.mm_position(k, True, x, y, z)))
@@ -178,7 +184,8 @@ def test_parser_resynchronises_after_garbage_and_counts_bad_checksums():
 
 def test_a_packet_ending_in_0xff_is_not_garbage():
     enc = records.Encoder()
-    t = next(t for t in range(1000) if enc.binary[enc.mm_position(t, True, 1.0, 2.0, 3.0) - 1] == 0xFF)
+    t = next(t for t in range(1000)
+             if enc.binary[enc.mm_position(t, True, 1.0, 2.0, 3.0) - 1] == 0xFF)
     pkt = bytes(enc.binary_view(enc.mm_position(t, True, 1.0, 2.0, 3.0)))
     p = stream.StreamParser()
     assert [r["t_ms"] for r in p.feed(pkt)] == [t]
@@ -205,19 +212,22 @@ def test_parser_never_raises_on_random_bytes_and_recovers_what_follows(noise, sp
 def test_board_encoder_matches_cpython_byte_for_byte(micropython_bin):
     script = (
         "import sys\nsys.path.insert(0, %r)\nfrom usloc import records\n"
-        "e = records.Encoder(7)\nids=[1,2,3]; v=[2720.1234565, 3001.5, 2999.9999999]; r=[None,None,b'edge']\n"
-        "n = e.fix_sentence(99, 65537, False, b'inconsistent', False, 900.123456789, -0.1, 2720.0, 12.3456, 3, ids, v, r)\n"
+        "e = records.Encoder(7)\n"
+        "ids=[1,2,3]; v=[2720.1234565, 3001.5, 2999.9999999]; r=[None,None,b'edge']\n"
+        "n = e.fix_sentence(99, 65537, False, b'inconsistent', False, 900.123456789, -0.1, 2720.0,"
+        " 12.3456, 3, ids, v, r)\n"
         "sys.stdout.buffer.write(e.text_view(n))\n"
         "sys.stdout.buffer.write(e.binary_view(e.mm_position(99, False, 900.5, -0.5, 2720.0)))\n"
         "sys.stdout.buffer.write(e.binary_view(e.mm_distances(99, 3, ids, v, r)))\n" % SHARED)
-    board = subprocess.run([micropython_bin, "-c", script], capture_output=True, timeout=20, check=True).stdout
+    board = subprocess.run([micropython_bin, "-c", script], capture_output=True, timeout=20,
+                           check=True).stdout
     e = records.Encoder(7)
     v = [2720.1234565, 3001.5, 2999.9999999]
     r = [None, None, b"edge"]
-    host = bytes(e.text_view(e.fix_sentence(99, 65537, False, b"inconsistent", False, 900.123456789, -0.1, 2720.0,
-                                            12.3456, 3, IDS, v, r)))
+    host = bytes(e.text_view(e.fix_sentence(99, 65537, False, b"inconsistent", False,
+                                            900.123456789, -0.1, 2720.0, 12.3456, 3, IDS, v, r)))
     host += bytes(e.binary_view(e.mm_position(99, False, 900.5, -0.5, 2720.0)))
     host += bytes(e.binary_view(e.mm_distances(99, 3, IDS, v, r)))
     assert board == host
-    assert board.startswith(b"$USLOC,99,1,0,inconsistent,0,900.123457,-0.100000,2720.000000,12.346,3,"
-                            b"1,2720.123456,2,3001.500000,3,edge*")
+    assert board.startswith(b"$USLOC,99,1,0,inconsistent,0,900.123457,-0.100000,2720.000000,"
+                            b"12.346,3,1,2720.123456,2,3001.500000,3,edge*")

@@ -1,4 +1,5 @@
-"""usloc.site and usloc.coverage: the paper preset, the JSON file on both runtimes, clear errors."""
+"""usloc.site and usloc.coverage: the paper preset, the JSON file on both runtimes, clear
+errors."""
 import json
 import math
 import os
@@ -73,7 +74,8 @@ BAD = [
     ({"environment": {"temp_c": 500}}, "environment.temp_c"),
     ({"calibration": {"beacon_offset_mm": {"9": 1.0}}}, "no beacon with id 9"),
     ({"calibration": {"beacon_phase_offset": {"1": "x"}}}, "calibration.beacon_phase_offset.1"),
-    ({"calibration": {"beacon_phase_offset": [1.0]}}, "calibration.beacon_phase_offset: expected an object"),
+    ({"calibration": {"beacon_phase_offset": [1.0]}},
+     "calibration.beacon_phase_offset: expected an object"),
     ({"fix_height": True}, "needs plane_z_mm"),
     ({"beam_half_angle_deg": True}, "beam_half_angle_deg"),
 ]
@@ -120,7 +122,8 @@ def test_same_file_on_micropython(tmp_path):
     out = run_micropython("""
 from usloc import site, coverage
 s = site.load(%r)
-print(s.name, len(s.beacons), s.plane_z_mm, [n for n, x, y in s.grid if len(coverage.covering(s, (x, y, 2720.0))) == 3])
+print(s.name, len(s.beacons), s.plane_z_mm,
+      [n for n, x, y in s.grid if len(coverage.covering(s, (x, y, 2720.0))) == 3])
 print("%%.9f" %% s.distance_mm(3, 1234.5))
 try:
     site.load(%r)
@@ -134,7 +137,8 @@ except site.SiteError as e:
 
 
 def test_the_field_helpers_name_the_field():
-    assert site.fields("board", {"cs": "PA4"}, {"cs": "PB6", "ce": "PC7"}) == {"cs": "PA4", "ce": "PC7"}
+    defaults = {"cs": "PB6", "ce": "PC7"}
+    assert site.fields("board", {"cs": "PA4"}, defaults) == {"cs": "PA4", "ce": "PC7"}
     with pytest.raises(site.SiteError, match=r"^board: unknown field 'pin' \(known: ce, cs\)$"):
         site.fields("board", {"pin": 1}, {"cs": "PB6", "ce": "PC7"})
     with pytest.raises(site.SiteError, match=r"^board: expected an object, got 3$"):
@@ -162,7 +166,8 @@ for name in ("a", "b", "c"):
 """ % (os.path.join(ROOT, "device"), str(tmp_path)))
     p = str(tmp_path)
     assert out.split("\n")[:-1] == [
-        "ERROR %s/a.json: board: unknown field 'pin' (known: adc, ce, cs, spi); using the defaults" % p,
+        "ERROR %s/a.json: board: unknown field 'pin' (known: adc, ce, cs, spi); using the "
+        "defaults" % p,
         "True -1 PB6",
         "ERROR %s/b.json: address: 300 is outside 0..255; using the defaults" % p,
         "True -1 PB6",

@@ -108,7 +108,8 @@ def test_unknown_method_is_a_programming_error():
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10 ** 5)),
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                          st.integers(-10, 10 ** 5)),
                 min_size=0, max_size=5),
        st.sampled_from(solve.METHODS))
 def test_any_ranges_never_raise_or_give_nan(d, method):
@@ -134,7 +135,8 @@ def paper_printed(d1, d2, d3):
     a = math.radians(120.969)
     f1 = (xa, ya, za)
     f2 = (-1800 + xb * math.cos(a) - yb * math.sin(a), xb * math.sin(a) + yb * math.cos(a), zb)
-    f3 = (-900 + xc * math.cos(a) - yc * math.sin(a), -1500 + xc * math.sin(a) + yc * math.cos(a), zc)
+    f3 = (-900 + xc * math.cos(a) - yc * math.sin(a), -1500 + xc * math.sin(a) + yc * math.cos(a),
+          zc)
     return f1, f2, f3
 
 

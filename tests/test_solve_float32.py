@@ -33,7 +33,8 @@ def test_float32_error_under_half_a_millimetre_on_the_paper_grid(float32_solver,
     for name, x, y in s.grid:
         truth = (x, y, 2720.0)
         d = as_f32(math.dist(truth, b) for b in s.positions())
-        f = solve.locate(beacons, d, method=method, height_mm=None if height is None else F(height))
+        f = solve.locate(beacons, d, method=method,
+                         height_mm=None if height is None else F(height))
         assert f.ok, (name, f)
         # the emulation really ran in float32
         assert isinstance(f.x, np.float32) and isinstance(f.y, np.float32)
@@ -43,7 +44,8 @@ def test_float32_error_under_half_a_millimetre_on_the_paper_grid(float32_solver,
 
 def test_float32_wider_site(float32_solver):
     # a 12 m x 9 m hall with 4.5 m ceiling: coordinates far from the origin, in float32
-    beacons = [(10000.0, 20000.0, 0.0), (22000.0, 20000.0, 0.0), (16000.0, 29000.0, 0.0), (22000.0, 29000.0, 0.0)]
+    beacons = [(10000.0, 20000.0, 0.0), (22000.0, 20000.0, 0.0), (16000.0, 29000.0, 0.0),
+               (22000.0, 29000.0, 0.0)]
     for p in [(12000.0, 21000.0, 4200.0), (20500.0, 28000.0, 4300.0)]:
         d = as_f32(math.dist(p, b) for b in beacons)
         f = solve.locate([tuple(as_f32(b)) for b in beacons], d)

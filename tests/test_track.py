@@ -48,8 +48,10 @@ def test_a_cold_start_picks_the_period_of_the_running_mean():
         ideal += np.count_nonzero(want)
         lone += np.count_nonzero(np.round(noise / PER))
     # the same choice for most; the rest are acquisitions whose line through 5 estimates had a
-    # slope over twice its noise by chance, taken as motion (the price of locking on a moving tag)
-    print("same %d of %d, slips %d, ideal mean %d, lone frames %d" % (same, 300 * n, slips, ideal, lone))
+    # slope over three times its noise by chance, taken as motion (the price of locking on a
+    # moving tag)
+    print("same %d of %d, slips %d, ideal mean %d, lone frames %d"
+          % (same, 300 * n, slips, ideal, lone))
     assert same >= 0.93 * 300 * n
     assert slips < 1.25 * ideal and ideal < 0.3 * lone
 

@@ -361,7 +361,8 @@ class Detector:
         if refine not in REFINE:
             raise ValueError("refine: one of " + ", ".join(REFINE))
         if step > 1 and refine != "none":
-            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is refine='none')")
+            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is "
+                             "refine='none')")
         if not 0 <= min_snr_db <= MAX_SNR_DB:
             raise ValueError("min_snr_db: 0 .. %d (the SNR is clipped at 63 dB)" % MAX_SNR_DB)
         self.n = n
@@ -496,9 +497,9 @@ _detectors = {}
 
 
 def arrival(frame, n=None, window=DEFAULT_WINDOW, bin=DEFAULT_BIN, step=DEFAULT_STEP,
-            refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB, phase_offset=DEFAULT_PHASE_OFFSET,
-            edge_fraction=DEFAULT_EDGE_FRACTION, phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB, lo=0,
-            hi=-1):
+            refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB,
+            phase_offset=DEFAULT_PHASE_OFFSET, edge_fraction=DEFAULT_EDGE_FRACTION,
+            phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB, lo=0, hi=-1):
     """The arrival in one frame, as a new Arrival (a Detector per parameter set is kept)."""
     key = (len(frame) if n is None else n, window, bin, step, refine, min_snr_db, phase_offset,
            edge_fraction, phase_min_snr_db)
@@ -507,6 +508,7 @@ def arrival(frame, n=None, window=DEFAULT_WINDOW, bin=DEFAULT_BIN, step=DEFAULT_
         det = _detectors[key] = Detector(*key)
     res = det.detect(frame, lo, hi)
     out = Arrival()
-    for k in ("peak", "index_q8", "coarse_q8", "fine_q8", "peak2", "floor2", "snr2_q8", "shift", "dc_q8", "code"):
+    for k in ("peak", "index_q8", "coarse_q8", "fine_q8", "peak2", "floor2", "snr2_q8", "shift",
+              "dc_q8", "code"):
         setattr(out, k, getattr(res, k))
     return out

@@ -159,8 +159,8 @@ class Encoder:
     def binary_view(self, n):
         return self._bin_mv[:n]
 
-    def fix_sentence(self, t_ms, seq, valid, reason, settled, x_mm, y_mm, z_mm, residual_mm, n, ids,
-                     values, reasons):
+    def fix_sentence(self, t_ms, seq, valid, reason, settled, x_mm, y_mm, z_mm, residual_mm, n,
+                     ids, values, reasons):
         """$USLOC sentence. For beacon k < n: ids[k], and values[k] (mm) if reasons[k] is None,
         else the bytes token reasons[k] saying why that beacon gave no distance. `reason`: bytes;
         settled: every range in the fix on a sure 40 kHz period (usloc.track)."""
