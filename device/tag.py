@@ -14,6 +14,8 @@ import os
 import sys
 import time
 
+from micropython import const
+
 from usloc import coverage, dsp, radio, records, solve
 from usloc import site as sitemod
 
@@ -25,13 +27,12 @@ MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks a
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
             "address": 99, "realtime": False, "fixes": -1,
             "board": {"spi": 1, "cs": "PB6", "ce": "PC7", "adc": "PA0"}}
-OUTPUTS = {"text": 1, "marvelmind": 2, "both": 3}
+_TEXT = const(1)  # Tag.mode bits: $USLOC sentences,
+_MARVELMIND = const(2)  # Marvelmind packets
+OUTPUTS = {"text": _TEXT, "marvelmind": _MARVELMIND, "both": _TEXT | _MARVELMIND}
 
 
-def period_us(capture):
-    """One beacon's slot: trigger, t0 (radio latency + dead zone) to the first sample, then
-    n_samples * ts of capture; the next trigger goes out when the capture ends."""
-    return int(capture["t0_us"] + capture["n_samples"] * capture["ts_us"] + 0.5)
+period_us = sitemod.period_us  # one beacon's slot; its home is usloc.site (hw_virtual uses it)
 
 
 def tracking_period_us(site, ranges_mm, margin_samples=50):
@@ -47,30 +48,28 @@ def tracking_period_us(site, ranges_mm, margin_samples=50):
     cal = site.calibration
     total = 0.0
     for bid, d in ranges_mm:
-        index = ranging.index_for_distance(d, site.temp_c, site.rh, c["t0_us"], c["ts_us"], cal["scale"],
-                                           cal["offset_mm"] + cal["beacon_offset_mm"].get(bid, 0.0))
+        off = cal["offset_mm"] + cal["beacon_offset_mm"].get(bid, 0.0)
+        index = ranging.index_for_distance(d, site.temp_c, site.rh, c["t0_us"], c["ts_us"],
+                                           cal["scale"], off)
         total += (index + margin_samples + c["window"]) * c["ts_us"]
     return total
 
 
-def _merge(cfg, user, defaults, prefix=""):
-    """user's fields over cfg (a copy of defaults): known names only, each of its default's type
-    (a board pin or bus: int or str, as machine.Pin and SPI take either); a dict field merged
-    field by field. ValueError names the field."""
-    if type(user) is not dict:
-        raise ValueError("%sexpected an object" % prefix)
+def _merge(where, user, defaults):
+    """user's fields over a copy of defaults, as a site file's (usloc.site.fields: known names
+    only), each of its default's type (a board pin or bus: int or str, as machine.Pin and SPI
+    take either); a dict field merged field by field. SiteError names the field."""
+    cfg = sitemod.fields(where, user, defaults)
+    prefix = "" if where == "tag" else where + "."
     for k in user:
-        if k not in defaults:
-            raise ValueError("%sunknown field %r" % (prefix, k))
         v = user[k]
         d = defaults[k]
         if type(d) is dict:
-            v = _merge(dict(d), v, d, prefix + k + ".")
-        elif prefix == "board." and type(v) not in (int, str):
-            raise ValueError("board.%s: expected int or str" % k)
-        elif prefix != "board." and type(v) is not type(d):
-            raise ValueError("%s%s: expected %s" % (prefix, k, type(d).__name__))
-        cfg[k] = v
+            cfg[k] = _merge(prefix + k, v, d)
+        elif where == "board" and type(v) not in (int, str):
+            raise sitemod.SiteError("board.%s: expected int or str" % k)
+        elif where != "board" and type(v) is not type(d):
+            raise sitemod.SiteError("%s%s: expected %s" % (prefix, k, type(d).__name__))
     return cfg
 
 
@@ -83,18 +82,14 @@ def load_config(path, notify):
 
         with open(path) as f:
             user = json.load(f)
-        _merge(cfg, user, DEFAULTS)
-        if cfg["output"] not in OUTPUTS:
-            raise ValueError("output: one of text, marvelmind, both")
-        if cfg["method"] not in solve.METHODS:
-            raise ValueError("method: one of " + ", ".join(solve.METHODS))
-        if not 3 <= cfg["beacons_per_fix"] <= records.MAX_BEACONS:
-            raise ValueError("beacons_per_fix: 3..%d" % records.MAX_BEACONS)
-        if not 0 <= cfg["address"] <= 255:
-            raise ValueError("address: 0..255")
+        cfg = _merge("tag", user, DEFAULTS)
+        sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
+        sitemod.one_of("method", cfg["method"], solve.METHODS)
+        sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
+        sitemod.number("address", cfg["address"], 0, 255)
     except OSError:
         pass
-    except ValueError as e:  # a JSON syntax error too
+    except ValueError as e:  # a SiteError, or a JSON syntax error
         notify(b"ERROR", "%s: %s; using the defaults" % (path, e))
         cfg = dict(DEFAULTS)
     return cfg
@@ -173,11 +168,11 @@ class Tag:
         for k in range(n):
             if self.reasons[k] is None and not self.sure[k]:
                 settled = False
-        if self.mode & 1:
+        if self.mode & _TEXT:
             self.out.write(enc.text_view(enc.fix_sentence(
                 t_ms, self.seq, fix.ok, reason, settled, fix.x, fix.y, fix.z, fix.residual_mm, n,
                 self.ids, self.values, self.reasons)))
-        if self.mode & 2:
+        if self.mode & _MARVELMIND:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,
                                                             self.reasons)))
@@ -242,7 +237,8 @@ class Tag:
                     if g > best_g:
                         best_g = g
                         best = [cands[a], cands[b], cands[c]]
-        if cur is not None and geometry([self.pos[i] for i in cur[:3]], p) >= KEEP_FRACTION * best_g:
+        if (cur is not None
+                and geometry([self.pos[i] for i in cur[:3]], p) >= KEEP_FRACTION * best_g):
             best = cur[:3]
         return best
 
@@ -267,7 +263,7 @@ class Tag:
             return
         r = self.tracks.detect(self.ids[k], frame)
         self.sure[k] = self.tracks.settled
-        if r.code == 0:
+        if r.code == dsp.ARRIVAL_OK:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
             self.reasons[k] = None
         else:
@@ -305,11 +301,12 @@ class Tag:
             if fix.ok:
                 p = (fix.x, fix.y, fix.z)
                 a = self.site.beam_half_angle_deg
-                silent = [self.ids[k] for k in range(n)
-                          if self.reasons[k] is not None and coverage.covers(self.pos[self.ids[k]], p, a)]
+                silent = [self.ids[k] for k in range(n) if self.reasons[k] is not None
+                          and coverage.covers(self.pos[self.ids[k]], p, a)]
                 answered = sum(1 for k in range(n) if self.reasons[k] is None)
-                self.notice(b"WARN" if silent else b"INFO", "scan: %d of %d answered; left out: %s" % (
-                    answered, n, " ".join(str(i) for i in silent) or "none"))
+                left = " ".join(str(i) for i in silent) or "none"
+                self.notice(b"WARN" if silent else b"INFO",
+                            "scan: %d of %d answered; left out: %s" % (answered, n, left))
             self.dropped = silent
             self.misses = {}
             self.current = []
@@ -319,8 +316,8 @@ class Tag:
                 self.misses[b] = 0 if self.reasons[k] is None else self.misses.get(b, 0) + 1
                 if self.misses[b] >= DROP_AFTER_MISSES and b not in self.dropped:
                     self.dropped.append(b)
-                    self.notice(b"WARN", "beacon %d: no answer %d times, left out until the next scan"
-                                % (b, DROP_AFTER_MISSES))
+                    self.notice(b"WARN", "beacon %d: no answer %d times, left out until the next "
+                                "scan" % (b, DROP_AFTER_MISSES))
         if fix.ok:
             self.last = (fix.x, fix.y, fix.z)
             self.invalid = 0
@@ -382,8 +379,8 @@ def main(config_path="tag.json"):
             time.sleep(1)
     hw = make_hardware(cfg, site.capture, notify)
     tag = Tag(site, hw, out, cfg, enc)
-    tag.notice(b"INFO", "usloc tag: site %s, %d beacons, output %s" % (site.name, len(site.beacons),
-                                                                        cfg["output"]))
+    tag.notice(b"INFO", "usloc tag: site %s, %d beacons, output %s"
+               % (site.name, len(site.beacons), cfg["output"]))
     total = cfg["fixes"]  # < 0: for ever
     while total < 0 or tag.fixes < total:
         try:

@@ -1,11 +1,13 @@
-"""usloc.site and usloc.coverage: the paper preset, the JSON file on both runtimes, clear errors."""
+"""usloc.site and usloc.coverage: the paper preset, the JSON file on both runtimes, clear
+errors."""
 import json
 import math
+import os
 
 import pytest
 
 from conftest import run_micropython
-from usloc import coverage, site
+from usloc import coverage, dsp, site
 
 PAPER_VALID = ["B0", "C0", "D0", "B1", "C1", "D1", "B2", "C2", "D2", "C3"]  # paper, section 3
 
@@ -72,7 +74,8 @@ BAD = [
     ({"environment": {"temp_c": 500}}, "environment.temp_c"),
     ({"calibration": {"beacon_offset_mm": {"9": 1.0}}}, "no beacon with id 9"),
     ({"calibration": {"beacon_phase_offset": {"1": "x"}}}, "calibration.beacon_phase_offset.1"),
-    ({"calibration": {"beacon_phase_offset": [1.0]}}, "calibration.beacon_phase_offset: expected an object"),
+    ({"calibration": {"beacon_phase_offset": [1.0]}},
+     "calibration.beacon_phase_offset: expected an object"),
     ({"fix_height": True}, "needs plane_z_mm"),
     ({"beam_half_angle_deg": True}, "beam_half_angle_deg"),
 ]
@@ -95,10 +98,10 @@ def test_detector_from_capture():
     d = site.preset("paper").to_dict()
     d["capture"].update(step=62, refine="none", min_snr_db=20.0)
     det = site.from_dict(d).detector()
-    assert (det.n, det.window, det.step, det.refine) == (2700, 125, 62, 0)
+    assert (det.n, det.window, det.step, det.refine) == (2700, 125, 62, dsp.REFINE_NONE)
     assert det.min_snr_q8 == 25600  # 20 dB = power ratio 100, x256
     det = site.preset("paper").detector()
-    assert det.refine == 3 and det.min_snr_q8 == int(256 * 10 ** 1.2 + 0.5)  # edge, 12 dB
+    assert det.refine == dsp.REFINE_EDGE and det.min_snr_q8 == int(256 * 10 ** 1.2 + 0.5)  # 12 dB
     assert det.edge_q8 == 192 and det.phase_min_snr_q8 == 256000  # 0.75, 30 dB
 
 
@@ -119,7 +122,8 @@ def test_same_file_on_micropython(tmp_path):
     out = run_micropython("""
 from usloc import site, coverage
 s = site.load(%r)
-print(s.name, len(s.beacons), s.plane_z_mm, [n for n, x, y in s.grid if len(coverage.covering(s, (x, y, 2720.0))) == 3])
+print(s.name, len(s.beacons), s.plane_z_mm,
+      [n for n, x, y in s.grid if len(coverage.covering(s, (x, y, 2720.0))) == 3])
 print("%%.9f" %% s.distance_mm(3, 1234.5))
 try:
     site.load(%r)
@@ -130,3 +134,41 @@ except site.SiteError as e:
     assert lines[0] == "paper 3 2720.0 %s" % PAPER_VALID
     assert float(lines[1]) == pytest.approx(site.preset("paper").distance_mm(3, 1234.5), abs=1e-6)
     assert lines[2].startswith("error: site file") and "cannot read" in lines[2]
+
+
+def test_the_field_helpers_name_the_field():
+    defaults = {"cs": "PB6", "ce": "PC7"}
+    assert site.fields("board", {"cs": "PA4"}, defaults) == {"cs": "PA4", "ce": "PC7"}
+    with pytest.raises(site.SiteError, match=r"^board: unknown field 'pin' \(known: ce, cs\)$"):
+        site.fields("board", {"pin": 1}, {"cs": "PB6", "ce": "PC7"})
+    with pytest.raises(site.SiteError, match=r"^board: expected an object, got 3$"):
+        site.fields("board", 3, {})
+    assert site.number("address", 7, 0, 255, integer=True) == 7
+    with pytest.raises(site.SiteError, match=r"^address: 300 is outside 0\.\.255$"):
+        site.number("address", 300, 0, 255, integer=True)
+    with pytest.raises(site.SiteError, match=r"^method: one of lsq, closed, got 'x'$"):
+        site.one_of("method", "x", ("lsq", "closed"))
+
+
+def test_a_bad_tag_json_reads_like_a_bad_site_and_gives_the_defaults(tmp_path):
+    from conftest import ROOT
+
+    (tmp_path / "a.json").write_text(json.dumps({"board": {"pin": 3}}))
+    (tmp_path / "b.json").write_text(json.dumps({"address": 300, "fixes": 5}))
+    (tmp_path / "c.json").write_text(json.dumps({"fixes": 5, "board": {"cs": "PA4"}}))
+    out = run_micropython("""
+import sys
+sys.path.append(%r)
+import tag
+for name in ("a", "b", "c"):
+    cfg = tag.load_config(%r + "/" + name + ".json", lambda level, m: print(level.decode(), m))
+    print(cfg == tag.DEFAULTS, cfg["fixes"], cfg["board"]["cs"])
+""" % (os.path.join(ROOT, "device"), str(tmp_path)))
+    p = str(tmp_path)
+    assert out.split("\n")[:-1] == [
+        "ERROR %s/a.json: board: unknown field 'pin' (known: adc, ce, cs, spi); using the "
+        "defaults" % p,
+        "True -1 PB6",
+        "ERROR %s/b.json: address: 300 is outside 0..255; using the defaults" % p,
+        "True -1 PB6",
+        "False 5 PA4"]

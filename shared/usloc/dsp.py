@@ -17,7 +17,6 @@ The hot loops are @micropython.viper on the board and the same source as plain P
 both give identical integers (tests/test_parity.py). Detector.detect allocates nothing."""
 import math
 
-from . import track
 from ._mp import micropython, const, ptr8, ptr16, ptr32
 
 W = const(16384)  # twiddle scale: quantisation error <= 1/W of a sample's weight
@@ -44,9 +43,21 @@ REFINE_PHASE = const(2)
 REFINE_EDGE = const(3)
 REFINE_EDGE_PHASE = const(4)
 REFINE = ("none", "parabola", "phase", "edge", "edge_phase")
+# The defaults of Detector and arrival(), the paper's capture: 2700 samples 4 us apart (10.8 ms),
+# a 125-sample window (500 us, 20 periods of 40 kHz: bin 20). usloc.site.CAPTURE_DEFAULTS is
+# made of these.
+DEFAULT_N_SAMPLES = const(2700)
+DEFAULT_WINDOW = const(125)
+DEFAULT_BIN = const(20)
+DEFAULT_STEP = const(1)
+DEFAULT_REFINE = "edge"
+DEFAULT_MIN_SNR_DB = 12.0
+DEFAULT_PHASE_OFFSET = 0.0
+DEFAULT_EDGE_FRACTION = 0.75
+DEFAULT_PHASE_MIN_SNR_DB = 30.0
 
 
-def twiddles(window=125, bin=20, scale=W):
+def twiddles(window=DEFAULT_WINDOW, bin=DEFAULT_BIN, scale=W):
     """(cos, sin) integer tables of length `window`: round(scale * cos/sin(2 pi bin m / window)),
     nudged so that each table sums to exactly 0 (DC rejected exactly); each entry stays within
     1 of the exact value. The same integers on the board's float32 as on a desktop's doubles:
@@ -258,6 +269,11 @@ def _vertex_q8(a: int, b: int, c: int) -> int:
     return off
 
 
+def pick_q8(fine_q8, target_q8, period_q8):
+    """The arrival fine + k * period nearest target (samples x 256)."""
+    return fine_q8 + ((target_q8 - fine_q8 + (period_q8 >> 1)) // period_q8) * period_q8
+
+
 class Arrival:
     """One frame's arrival. Integer fields are what the board computes without allocating;
     the float properties convert them to the units of docs/api.md when read."""
@@ -272,11 +288,11 @@ class Arrival:
         self.dc_q8 = 0  # frame mean x 256 (diagnostic: DC itself is rejected exactly)
         self.coarse_q8 = 0  # the estimate the phase refinement starts from, samples x 256
         self.fine_q8 = -1  # the phase's onset modulo one period, samples x 256 (-1: not used)
-        self.code = 3  # index into REASONS
+        self.code = ARRIVAL_SHORT_FRAME  # index into REASONS
 
     @property
     def ok(self):
-        return self.code == 0
+        return self.code == ARRIVAL_OK
 
     @property
     def reason(self):
@@ -333,8 +349,10 @@ class Detector:
     estimate is steady enough to pick the right period; below it, coarse + phase_offset.
     min_snr_db: below it the arrival is "low_snr"."""
 
-    def __init__(self, n=2700, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-                 phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0):
+    def __init__(self, n=DEFAULT_N_SAMPLES, window=DEFAULT_WINDOW, bin=DEFAULT_BIN,
+                 step=DEFAULT_STEP, refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB,
+                 phase_offset=DEFAULT_PHASE_OFFSET, edge_fraction=DEFAULT_EDGE_FRACTION,
+                 phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB):
         import array
 
         if not 0 < 2 * bin < window <= MAX_WINDOW or not window < n <= MAX_SAMPLES or step < 1:
@@ -343,7 +361,8 @@ class Detector:
         if refine not in REFINE:
             raise ValueError("refine: one of " + ", ".join(REFINE))
         if step > 1 and refine != "none":
-            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is refine='none')")
+            raise ValueError("refine needs step 1 (the paper's step-N/2 evaluation is "
+                             "refine='none')")
         if not 0 <= min_snr_db <= MAX_SNR_DB:
             raise ValueError("min_snr_db: 0 .. %d (the SNR is clipped at 63 dB)" % MAX_SNR_DB)
         self.n = n
@@ -373,11 +392,32 @@ class Detector:
         is set whenever the edge is found), not only from phase_min_snr_db up."""
         r = self.result
         n = self.n
-        nw = self.window
-        last = n - nw
+        last = n - self.window
         if len(frame) < n:
-            r.code = 3
+            r.code = ARRIVAL_SHORT_FRAME
             return r
+        self._magnitudes(frame)
+        if hi < 0 or hi > last:
+            hi = last
+        if lo < 0:
+            lo = 0
+        if lo > hi:
+            lo = hi
+        p = self._peak(lo, hi)
+        no_edge = self._refine_index(frame, p, lo, hi, tracked)
+        if r.snr2_q8 < self.min_snr_q8:  # before "edge": a frame of noise is that first
+            r.code = ARRIVAL_LOW_SNR
+        elif p == lo or p + self.step > hi or no_edge:
+            r.code = ARRIVAL_EDGE
+        else:
+            r.code = ARRIVAL_OK
+        return r
+
+    def _magnitudes(self, frame):
+        # self.mag2 of every window start; result.dc_q8 and result.shift
+        r = self.result
+        n = self.n
+        nw = self.window
         buf = self._buf
         _stats(frame, n, buf)
         r.dc_q8 = (buf[0] << 8) // n
@@ -387,14 +427,15 @@ class Detector:
         while (bound >> shift) > _MAG2_LIMIT:
             shift += 1
         r.shift = shift
+        _sliding(frame, n, nw, self.cos_t, self.sin_t, shift, self.mag2)
+
+    def _peak(self, lo, hi):
+        # the window start p of the largest magnitude in lo..hi; result.peak, peak2, floor2 and
+        # snr2_q8 (= peak2 / floor2)
+        r = self.result
         mag2 = self.mag2
-        _sliding(frame, n, nw, self.cos_t, self.sin_t, shift, mag2)
-        if hi < 0 or hi > last:
-            hi = last
-        if lo < 0:
-            lo = 0
-        if lo > hi:
-            lo = hi
+        nw = self.window
+        last = self.n - nw
         p = _argmax(mag2, lo, hi, self.step)
         r.peak = p
         r.peak2 = mag2[p]
@@ -405,11 +446,19 @@ class Detector:
         else:
             r.floor2 = _mean(mag2, min(p + 3 * nw, last), last + 1)
         r.snr2_q8 = _ratio_q8(r.peak2, r.floor2)
+        return p
+
+    def _refine_index(self, frame, p, lo, hi, tracked):
+        # result.coarse_q8, fine_q8 and index_q8 of the peak p by self.refine; True when an edge
+        # mode finds no rising edge within lo..p
+        r = self.result
+        mag2 = self.mag2
+        nw = self.window
         q8 = p << 8
         mode = self.refine
-        inner = mode and lo < p < hi
+        inner = mode != REFINE_NONE and lo < p < hi
         no_edge = False
-        if inner and mode < 3:
+        if inner and (mode == REFINE_PARABOLA or mode == REFINE_PHASE):
             q8 += _vertex_q8(_isqrt(mag2[p - 1]), _isqrt(mag2[p]), _isqrt(mag2[p + 1]))
         elif inner:
             c = _edge_q8(mag2, p, lo, (_isqrt(r.peak2) * self.edge_q8) >> 8)
@@ -418,21 +467,15 @@ class Detector:
                 q8 = c + nw * (256 - self.edge_q8)
         r.coarse_q8 = q8
         r.fine_q8 = -1
-        if inner and (mode == 2 or mode == 4):
-            # below phase_min_snr the coarse estimate is too noisy to pick the period; it
-            # stands in, shifted by the same shape constant, so both estimate one quantity
+        if inner and (mode == REFINE_PHASE or mode == REFINE_EDGE_PHASE):
+            # phase only from phase_min_snr up (or tracked); otherwise the coarse estimate
+            # shifted by the same shape constant, so both estimate one quantity
             if not no_edge and (tracked or r.snr2_q8 >= self.phase_min_snr_q8):
                 q8 = self._phase_onset_q8(frame, p, q8 + self.phase_offset_q8)
             else:
                 q8 += self.phase_offset_q8
         r.index_q8 = q8
-        if r.snr2_q8 < self.min_snr_q8:  # before "edge": a frame of noise is that first
-            r.code = 1
-        elif p == lo or p + self.step > hi or no_edge:
-            r.code = 2
-        else:
-            r.code = 0
-        return r
+        return no_edge
 
     def _phase_onset_q8(self, frame, p, target_q8):
         # A burst sin(w (k - s)) gives the bin phase pi/2 + w s: s modulo one period P. Take the
@@ -442,7 +485,7 @@ class Detector:
         per = self.period_q8
         fine = (((_phase_q16(buf[0], buf[1], self.atan_t) - 16384) & 0xFFFF) * per) >> 16
         self.result.fine_q8 = fine
-        return track.pick_q8(fine, target_q8, per)
+        return pick_q8(fine, target_q8, per)
 
     def magnitudes(self):
         """The last frame's magnitude at every window start (floats, ADC LSB units)."""
@@ -453,8 +496,10 @@ class Detector:
 _detectors = {}
 
 
-def arrival(frame, n=None, window=125, bin=20, step=1, refine="edge", min_snr_db=12.0,
-            phase_offset=0.0, edge_fraction=0.75, phase_min_snr_db=30.0, lo=0, hi=-1):
+def arrival(frame, n=None, window=DEFAULT_WINDOW, bin=DEFAULT_BIN, step=DEFAULT_STEP,
+            refine=DEFAULT_REFINE, min_snr_db=DEFAULT_MIN_SNR_DB,
+            phase_offset=DEFAULT_PHASE_OFFSET, edge_fraction=DEFAULT_EDGE_FRACTION,
+            phase_min_snr_db=DEFAULT_PHASE_MIN_SNR_DB, lo=0, hi=-1):
     """The arrival in one frame, as a new Arrival (a Detector per parameter set is kept)."""
     key = (len(frame) if n is None else n, window, bin, step, refine, min_snr_db, phase_offset,
            edge_fraction, phase_min_snr_db)
@@ -463,6 +508,7 @@ def arrival(frame, n=None, window=125, bin=20, step=1, refine="edge", min_snr_db
         det = _detectors[key] = Detector(*key)
     res = det.detect(frame, lo, hi)
     out = Arrival()
-    for k in ("peak", "index_q8", "coarse_q8", "fine_q8", "peak2", "floor2", "snr2_q8", "shift", "dc_q8", "code"):
+    for k in ("peak", "index_q8", "coarse_q8", "fine_q8", "peak2", "floor2", "snr2_q8", "shift",
+              "dc_q8", "code"):
         setattr(out, k, getattr(res, k))
     return out
