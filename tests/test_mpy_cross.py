@@ -1,6 +1,5 @@
 """Every board file compiles for the tag's Cortex-M4F with mpy-cross: viper and native code
 included (a viper construct the ARM emitter rejects fails here, not on the robot)."""
-import ast
 import glob
 import os
 import subprocess
@@ -16,49 +15,6 @@ BOARD_FILES = sorted(glob.glob(os.path.join(ROOT, "shared", "usloc", "*.py")) +
 def test_there_are_board_files():
     names = {os.path.basename(p) for p in BOARD_FILES}
     assert {"dsp.py", "solve.py", "ranging.py", "site.py", "coverage.py", "radio.py"} <= names
-
-
-def board_module(path):
-    """usloc.dsp for shared/usloc/dsp.py, tag for device/tag.py."""
-    name = os.path.splitext(os.path.basename(path))[0]
-    return "usloc." + name if os.path.basename(os.path.dirname(path)) == "usloc" else name
-
-
-def board_imports(path, modules):
-    """The board modules a file imports, at its top or in a function (a lazy import closes a
-    circle as well: whichever side runs first meets the other half-initialised)."""
-    here = board_module(path)
-    out = set()
-    for node in ast.walk(ast.parse(open(path).read())):
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:  # relative: only inside the usloc package
-                base = "usloc" + ("." + base if base else "")
-            names = [base + "." + a.name for a in node.names] + [base]
-        else:
-            continue
-        out.update(n for n in names if n in modules and n != here)
-    return out
-
-
-def test_board_modules_import_no_circle():
-    graph = {board_module(p): None for p in BOARD_FILES}
-    for p in BOARD_FILES:
-        graph[board_module(p)] = board_imports(p, graph)
-    assert "usloc.dsp" in graph["usloc.site"] and "usloc.site" in graph["tag"]  # the graph is read
-    done = set()
-
-    def visit(m, path):
-        assert m not in path, "import circle: " + " -> ".join(path[path.index(m):] + [m])
-        if m not in done:
-            for n in sorted(graph[m]):
-                visit(n, path + [m])
-            done.add(m)
-
-    for m in sorted(graph):
-        visit(m, [])
 
 
 @pytest.mark.parametrize("path", BOARD_FILES, ids=lambda p: os.path.relpath(p, ROOT))

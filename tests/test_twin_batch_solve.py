@@ -20,7 +20,7 @@ def rows(seed=0):
     return s.positions(), np.array(out)
 
 
-# tags whose normal matrix is singular for the core (solve._DEGENERATE): far above the
+# tags whose normal matrix is singular for the core (solve.DEGENERATE_RATIO): far above the
 # beacons (every direction the same) or in their plane (no z information)
 DEGENERATE_TAGS = [(900.0, 500.0, 200000.0), (900.0, 500.0, 0.5), (300.0, 800.0, 0.0),
                    (1200.0, 300.0, 500000.0)]

@@ -20,8 +20,8 @@ REASONS = ("ok", "count", "bad_range", "degenerate", "no_intersection", "inconsi
 # as the board's single-precision FPU would.
 sqrt = math.sqrt
 
-_STEP_TOL_M = 1e-5  # Gauss-Newton stops when a step is under 10 um (float32 noise is ~0.3 um)
-_DEGENERATE = 1e-6  # a normal matrix whose determinant is under this fraction of trace^dim
+STEP_TOL_M = 1e-5  # Gauss-Newton stops when a step is under 10 um (float32 noise is ~0.3 um)
+DEGENERATE_RATIO = 1e-6  # a normal matrix whose determinant is under this fraction of trace^dim
 MAX_RANGE_MM = 1e6  # 1 km: beyond any ultrasonic range, and keeps squares far from overflow
 
 
@@ -121,14 +121,14 @@ def _inverse(a):
     """The inverse of a symmetric 2x2 or 3x3 A (lists of rows), or None if singular."""
     if len(a) == 2:
         det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
-        if abs(det) <= _DEGENERATE * (a[0][0] + a[1][1]) ** 2:
+        if abs(det) <= DEGENERATE_RATIO * (a[0][0] + a[1][1]) ** 2:
             return None
         return ((a[1][1] / det, -a[0][1] / det), (-a[1][0] / det, a[0][0] / det))
     c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1]
     c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2]
     c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0]
     det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02
-    if abs(det) <= _DEGENERATE * (a[0][0] + a[1][1] + a[2][2]) ** 3:
+    if abs(det) <= DEGENERATE_RATIO * (a[0][0] + a[1][1] + a[2][2]) ** 3:
         return None
     c11 = (a[0][0] * a[2][2] - a[0][2] * a[2][0]) / det
     c12 = (a[0][1] * a[2][0] - a[0][0] * a[2][1]) / det
@@ -235,7 +235,7 @@ def _gauss_newton(b, d, p, dim, max_iter):
             return "degenerate"
         for c in range(dim):
             p[c] += step[c]
-        if sqrt(sum(s * s for s in step)) < _STEP_TOL_M:
+        if sqrt(sum(s * s for s in step)) < STEP_TOL_M:
             return p, it
     return "no_convergence"
 

@@ -117,15 +117,16 @@ def _normal(b, p):
 
 
 def _degenerate(a):
-    """Rows where solve._inverse gives None: |det| <= solve._DEGENERATE * trace^3 (3x3), with
-    the determinant by the same cofactors; non-finite rows count as degenerate."""
+    """Rows where solve's normal-matrix inverse gives None: |det| <= solve.DEGENERATE_RATIO *
+    trace^3 (3x3), with the determinant by the same cofactors; non-finite rows count as
+    degenerate."""
     c00 = a[:, 1, 1] * a[:, 2, 2] - a[:, 1, 2] * a[:, 2, 1]
     c01 = a[:, 1, 2] * a[:, 2, 0] - a[:, 1, 0] * a[:, 2, 2]
     c02 = a[:, 1, 0] * a[:, 2, 1] - a[:, 1, 1] * a[:, 2, 0]
     det = a[:, 0, 0] * c00 + a[:, 0, 1] * c01 + a[:, 0, 2] * c02
     tr = a[:, 0, 0] + a[:, 1, 1] + a[:, 2, 2]
     with np.errstate(invalid="ignore"):
-        return ~(np.abs(det) > solve._DEGENERATE * tr ** 3)
+        return ~(np.abs(det) > solve.DEGENERATE_RATIO * tr ** 3)
 
 
 def _lsq(b, d, side, max_iter):
@@ -145,7 +146,7 @@ def _lsq(b, d, side, max_iter):
     uv = np.column_stack([b @ ex, b @ ey])
     a2 = uv.T @ uv
     # the core's _start: degenerate
-    if abs(np.linalg.det(a2)) <= solve._DEGENERATE * np.trace(a2) ** 2:
+    if abs(np.linalg.det(a2)) <= solve.DEGENERATE_RATIO * np.trace(a2) ** 2:
         return np.zeros((m, 3)), np.zeros(m, dtype=bool)
     u, vv = np.linalg.solve(a2, (g @ uv).T)
     du = u[:, None] - uv[:, 0]
@@ -170,7 +171,7 @@ def _lsq(b, d, side, max_iter):
             return p, np.zeros(m, dtype=bool)
         conv &= np.isfinite(step).all(axis=1)
         p = p + np.where(done[:, None] | ~conv[:, None], 0.0, step)
-        done |= np.linalg.norm(step, axis=1) < solve._STEP_TOL_M
+        done |= np.linalg.norm(step, axis=1) < solve.STEP_TOL_M
         if done.all():
             break
     return p, conv & done
