@@ -5,7 +5,11 @@ import re
 
 import pytest
 
+from usloc.site import SiteError
 from usloc_desktop import cli
+from usloc_desktop.cli import plan as plan_command
+from usloc_desktop.cli.options import UsageError
+from usloc_desktop.twin.world import WorldError
 
 PAPER_VALID = {"B0", "C0", "D0", "B1", "C1", "D1", "B2", "C2", "D2", "C3"}  # paper, section 3
 
@@ -78,6 +82,45 @@ def test_calibrate_from_csv(capsys, tmp_path):
 def test_bad_input_exits_2(capsys, argv):
     rc, _, err = run(capsys, *argv)
     assert rc == 2 and err.count("\n") == 1 and "error" in err
+
+
+def _raises(exc):
+    def run(args):
+        raise exc
+    return run
+
+
+@pytest.mark.parametrize("exc", [
+    SiteError("beacons: expected a list of 3 or more beacons"),
+    WorldError("capture.ts_us: the burst (500 us) must be a whole number of samples\n(ts 3 us)"),
+    UsageError("--speed must be in (0, 5] m/s, got -1.0")], ids=lambda e: type(e).__name__)
+def test_each_kind_of_bad_input_is_one_line_and_exit_2_from_main(capsys, monkeypatch, exc):
+    # raised by a command as it is, caught once in cli.main: its message on one line
+    monkeypatch.setattr(plan_command, "run", _raises(exc))
+    rc, out, err = run(capsys, "plan")
+    assert (rc, out) == (2, "")
+    assert err == "usloc plan: error: %s\n" % str(exc).replace("\n", " ")
+    assert err.count("\n") == 1
+
+
+def test_a_bug_keeps_its_traceback(capsys, monkeypatch):
+    monkeypatch.setattr(plan_command, "run", _raises(ZeroDivisionError("a bug")))
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["plan"])
+    monkeypatch.setattr(plan_command, "run", _raises(ValueError("not an InputError")))
+    with pytest.raises(ValueError):
+        cli.main(["plan"])
+
+
+def test_a_site_built_from_the_users_numbers_is_bad_input(capsys, tmp_path):
+    # a CSV whose fit (scale 3) lies outside what a site file may hold (0.5..2): SiteError from
+    # the site calibrate builds, exit 2
+    csv = tmp_path / "m.csv"
+    csv.write_text("beacon,true_mm,raw_mm\n" + "".join(
+        "%d,%d,%d\n" % (b, 3 * r, r) for b in (1, 2, 3) for r in (1000, 2000)))
+    rc, out, err = run(capsys, "calibrate", "--csv", str(csv), "--out", str(tmp_path / "s.json"))
+    assert rc == 2 and out.startswith("scale 3.000000")
+    assert err.startswith("usloc calibrate: error: calibration.scale: ") and err.count("\n") == 1
 
 
 def test_bad_files_exit_2(capsys, tmp_path):

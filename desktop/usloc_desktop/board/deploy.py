@@ -15,6 +15,8 @@ import tempfile
 
 from usloc import site as sitemod
 
+from ..errors import InputError
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 SHARED = os.path.join(ROOT, "shared", "usloc")
 DEVICE = os.path.join(ROOT, "device")
@@ -24,8 +26,9 @@ ARCHES = ("", "x86", "x64", "armv6", "armv6m", "armv7m", "armv7em", "armv7emsp",
           "xtensa", "xtensawin", "rv32imc", "rv64imc")
 
 
-class DeployError(Exception):
-    pass
+class DeployError(InputError):
+    """The board at the port given cannot take the app (it does not answer, reports no
+    architecture or another .mpy version), or a tool it needs is missing: exit 2 in the CLI."""
 
 
 def tool(name):

@@ -1,38 +1,34 @@
-"""The `usloc` command line. Each subcommand lives in its own module `usloc_desktop.cli.<name>`
-with HELP, add_arguments(parser) and run(args) -> exit code; modules import heavy packages inside
-run() so that `usloc --help` stays fast. Bad input raises UsageError (or one of BAD_INPUT: the
-library's errors for a bad site file, a world it cannot render, too few captures to calibrate):
-one line on stderr and exit code 2. Numeric arguments go through finite()."""
+"""The `usloc` command line: COMMANDS is the table of subcommands, main() runs one.
+
+Each subcommand lives in its own module `usloc_desktop.cli.<name>` with HELP,
+add_arguments(parser) and run(args) -> exit code; modules import heavy packages inside run() so
+that `usloc --help` stays fast. Bad input raises errors.InputError (UsageError, WorldError,
+CalibrationError, PlanError, DeployError derive from it) or usloc.site.SiteError; main() catches
+them once: one line on stderr, exit code 2. Any other exception is a bug and keeps its
+traceback. Numeric arguments go through options.finite()."""
 import argparse
 import importlib
 import sys
 
-from .options import UsageError
+from usloc.site import SiteError
+
+from ..errors import InputError
 
 # Order is the order of `usloc --help`.
-COMMANDS = ("bench", "campaign", "calibrate", "plan", "report", "demo", "vboard", "deploy", "monitor")
+COMMANDS = ("bench", "campaign", "calibrate", "plan", "report", "demo", "vboard", "deploy",
+            "monitor")
 
-
-# Library errors that mean bad input (a site file the twin cannot render, captures too few to
-# calibrate on): (module, class), looked up only once raised, so `usloc --help` imports nothing.
-BAD_INPUT = (("usloc.site", "SiteError"), ("usloc_desktop.twin.world", "WorldError"),
-             ("usloc_desktop.analysis.calibration", "CalibrationError"),
-             ("usloc_desktop.analysis.planner", "PlanError"))
-
-
-def bad_input(e):
-    """True when exception e is the user's bad input (UsageError or one of BAD_INPUT)."""
-    if isinstance(e, UsageError):
-        return True
-    for mod, name in BAD_INPUT:
-        cls = getattr(sys.modules.get(mod), name, None)
-        if cls is not None and isinstance(e, cls):
-            return True
-    return False
+# SiteError is caught here beside InputError, not converted to it where the CLI loads a site
+# (options.resolve): the shared package cannot derive it from a desktop class, and a site is
+# validated not only when loaded but also when a command builds one from the user's numbers
+# (calibrate --csv --out: a fit outside the site's ranges, e.g. calibration.scale 0.5..2).
+# Both are the user's input; one clause here covers them with no re-wrap in any command.
+BAD_INPUT = (InputError, SiteError)
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="usloc", description="usloc: ultrasonic indoor localization for mobile robots")
+    parser = argparse.ArgumentParser(
+        prog="usloc", description="usloc: ultrasonic indoor localization for mobile robots")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         mod = importlib.import_module("usloc_desktop.cli." + name)
@@ -52,9 +48,7 @@ def main(argv=None):
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
         return 130
-    except Exception as e:
-        if not bad_input(e):
-            raise
+    except BAD_INPUT as e:
         print("usloc %s: error: %s" % (args.command, str(e).replace("\n", " ")), file=sys.stderr)
         return 2
 

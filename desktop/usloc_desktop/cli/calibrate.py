@@ -34,18 +34,15 @@ def run(args):
     finite(args.repeats, "--repeats", 1, 100000)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
     pl = None
-    try:
-        if args.csv:
-            cal = calibration.fit(calibration.read_csv(args.csv))
-        else:
-            if args.survey and (not site.grid or site.plane_z_mm is None):
-                raise UsageError("--survey needs a site with a grid and plane_z_mm")
-            built = campaign.perturbed_site(site, args.mount_error_mm, args.seed) if args.mount_error_mm else site
-            world = World(built, seed=args.seed, temp_c=site.temp_c + args.temp_error_c)
-            pl = pipelines.usloc() if args.pipeline == "usloc" else pipelines.paper()
-            cal = calibration.calibrate(world, site, pl, repeats=args.repeats, survey_beacons=args.survey)
-    except calibration.CalibrationError as e:
-        raise UsageError(str(e))
+    if args.csv:
+        cal = calibration.fit(calibration.read_csv(args.csv))
+    else:
+        if args.survey and (not site.grid or site.plane_z_mm is None):
+            raise UsageError("--survey needs a site with a grid and plane_z_mm")
+        built = campaign.perturbed_site(site, args.mount_error_mm, args.seed) if args.mount_error_mm else site
+        world = World(built, seed=args.seed, temp_c=site.temp_c + args.temp_error_c)
+        pl = pipelines.usloc() if args.pipeline == "usloc" else pipelines.paper()
+        cal = calibration.calibrate(world, site, pl, repeats=args.repeats, survey_beacons=args.survey)
     unknown = set(cal["beacon_offset_mm"]) - set(site.ids())
     if unknown:
         raise UsageError("measurements name beacons not in the site: %s" % sorted(unknown))

@@ -14,12 +14,8 @@ def add_arguments(p):
 
 
 def run(args):
-    from .options import UsageError
-    from ..board.deploy import DeployError, deploy
+    from ..board.deploy import deploy
 
-    try:
-        deploy(args.port, args.site, args.march, {"output": args.output, "realtime": args.realtime},
-               start=not args.no_start)
-    except DeployError as e:
-        raise UsageError(str(e))
+    deploy(args.port, args.site, args.march, {"output": args.output, "realtime": args.realtime},
+           start=not args.no_start)
     return 0

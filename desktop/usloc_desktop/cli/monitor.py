@@ -79,8 +79,7 @@ def _virtual_board(site, seed, stack):
     import sys
     import tempfile
 
-    from .options import UsageError
-    from ..board.deploy import DeployError, deploy
+    from ..board.deploy import deploy
     from ..board.vboard import launch
 
     tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="usloc-vboard-"))
@@ -91,8 +90,6 @@ def _virtual_board(site, seed, stack):
     cal_path = os.path.join(tmp, "site.json")
     calibrated_site(site, seed + 1, cal_path)
     print("monitor: virtual board at %s, site calibrated in the twin, deploying" % board.device, file=sys.stderr)
-    try:
-        deploy(board.device, cal_path, tag_options={"realtime": True}, log=lambda m: print(m, file=sys.stderr))
-    except DeployError as e:
-        raise UsageError(str(e))
+    deploy(board.device, cal_path, tag_options={"realtime": True},
+           log=lambda m: print(m, file=sys.stderr))
     return board.device

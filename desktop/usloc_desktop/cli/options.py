@@ -1,5 +1,5 @@
-"""Helpers every command shares: the --site option (a preset name or a site file), bad-input
-errors and range checks of numeric arguments."""
+"""Helpers every command shares: the --site option (a preset name or a site file), the usage
+error and range checks of numeric arguments."""
 import math
 import os
 
@@ -8,19 +8,23 @@ from usloc import site as site_mod
 from ..errors import InputError
 
 
+class UsageError(InputError):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
 def resolve(spec):
-    """The Site for a preset name or a site file path; SiteError (exit 2) when neither."""
+    """The Site for a preset name or a site file path; usloc.site.SiteError (exit 2) when it is
+    neither or the file cannot be used."""
     if os.path.exists(spec) or spec.endswith(".json") or os.sep in spec:
         return site_mod.load(spec)
     return site_mod.preset(spec)
 
 
-def add_argument(p):
-    p.add_argument("--site", default="paper", help="preset name (paper) or site file (default paper)")
-
-
-class UsageError(InputError):
-    """Bad input from the user: printed as one line, exit code 2."""
+def add_argument(p, use=""):
+    """--site on parser or argument group p; `use` says what the command does with the site."""
+    p.add_argument("--site", default="paper",
+                   help="preset name (paper) or site file%s (default paper)"
+                   % (": " + use if use else ""))
 
 
 def finite(value, name, lo=None, hi=None, unit="", lo_open=False):
@@ -28,11 +32,12 @@ def finite(value, name, lo=None, hi=None, unit="", lo_open=False):
     naming the argument, its range and unit. None passes (an option left out)."""
     if value is None:
         return value
-    u = " " + unit if unit else ""
-    rng = "%s%s, %s]" % ("(" if lo_open else "[", "-inf" if lo is None else "%g" % lo, "inf" if hi is None else "%g" % hi)
     if not math.isfinite(value) or (lo is not None and (value < lo or (lo_open and value == lo))) \
             or (hi is not None and value > hi):
-        raise UsageError("%s must be in %s%s, got %r" % (name, rng, u, value))
+        rng = "%s%s, %s]" % ("(" if lo_open else "[", "-inf" if lo is None else "%g" % lo,
+                             "inf" if hi is None else "%g" % hi)
+        raise UsageError("%s must be in %s%s, got %r" % (name, rng, " " + unit if unit else "",
+                                                         value))
     return value
 
 

@@ -43,11 +43,8 @@ def run(args):
         finite(args.tag_height, "--tag-height", 0, 100, "m")
         finite(args.side, "--side", 0.1, 100, "m")
         site = options.resolve(args.site)
-        try:
-            plan = planner.room_layout(w, l, args.ceiling * 1e3, args.tag_height * 1e3,
-                                       site.beam_half_angle_deg, None if args.side is None else args.side * 1e3)
-        except planner.PlanError as e:
-            raise UsageError(str(e))
+        plan = planner.room_layout(w, l, args.ceiling * 1e3, args.tag_height * 1e3,
+                                   site.beam_half_angle_deg, None if args.side is None else args.side * 1e3)
         from ..report import figures
 
         figures.room_plan(plan, w, l, args.png)
