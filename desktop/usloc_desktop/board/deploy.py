@@ -109,9 +109,11 @@ def start_app(port):
         s.flush()
 
 
-def deploy(port, site_path=None, march=None, tag_options=None, start=True, log=print):
-    """Compile, copy and (start=True) run the tag app on the board at port; returns the Site."""
-    site = sitemod.load(site_path) if site_path else sitemod.preset("paper")  # bad input first
+def deploy(port, site=None, march=None, tag_options=None, start=True, log=print):
+    """Compile, copy and (start=True) run the tag app on the board at port; returns the Site.
+    site: a usloc.site.Site, a site file's path, or None (the paper's setup)."""
+    if not isinstance(site, sitemod.Site):  # bad input first, before the board is asked
+        site = sitemod.load(site) if site else sitemod.preset("paper")
     if march is None:
         march, major, sub = board_arch(port)
         if not march:

@@ -5,20 +5,24 @@ HELP = "fit range scale/offset from known distances (twin or CSV) and write them
 def add_arguments(p):
     from . import options
 
-    options.add_argument(p)
-    p.add_argument("--csv", metavar="FILE", help="real measurements: columns beacon,true_mm,raw_mm "
-                   "(raw_mm: eq. 1 uncalibrated); default: measure in the twin")
-    p.add_argument("--out", metavar="FILE", help="write the calibrated site file here")
-    p.add_argument("--pipeline", default="usloc", choices=("usloc", "paper"),
-                   help="twin: whose arrivals to calibrate (default usloc)")
-    p.add_argument("--repeats", type=int, default=20, help="twin: triggers per distance (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="twin: world seed (default 0)")
-    p.add_argument("--survey", action="store_true",
-                   help="twin: also measure the beacons' mounted positions from the site's grid points")
-    p.add_argument("--mount-error-mm", type=float, default=0.0,
-                   help="twin: beacons mounted up to this far off their site positions")
-    p.add_argument("--temp-error-c", type=float, default=0.0,
-                   help="twin: true air temperature minus the site's assumed one")
+    site = p.add_argument_group("site")
+    options.add_argument(site)
+    site.add_argument("--out", metavar="FILE", help="write the calibrated site file here")
+    real = p.add_argument_group("real measurements")
+    real.add_argument("--csv", metavar="FILE", help="columns beacon,true_mm,raw_mm (raw_mm: eq. 1 "
+                      "uncalibrated); default: measure in the twin")
+    twin = p.add_argument_group("twin (without --csv)")
+    twin.add_argument("--pipeline", default="usloc", choices=("usloc", "paper"),
+                      help="whose arrivals to calibrate (default usloc)")
+    twin.add_argument("--repeats", type=int, default=20, help="triggers per distance (default 20)")
+    twin.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    twin.add_argument("--survey", action="store_true",
+                      help="also measure the beacons' mounted positions from the site's grid "
+                      "points")
+    twin.add_argument("--mount-error-mm", type=float, default=0.0,
+                      help="beacons mounted up to this far off their site positions")
+    twin.add_argument("--temp-error-c", type=float, default=0.0,
+                      help="true air temperature minus the site's assumed one")
 
 
 def run(args):

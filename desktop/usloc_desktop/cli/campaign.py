@@ -5,26 +5,36 @@ HELP = "re-run the paper's measurement campaign in the twin (both pipelines, sam
 def add_arguments(p):
     from . import options
 
-    options.add_argument(p)
-    p.add_argument("--repeats", type=int, default=100, help="triggers per beacon and point (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
-    p.add_argument("--json", metavar="FILE", help="write the full results (schema: docs/twin.md)")
-    p.add_argument("--mount-error-mm", type=float, default=0.0,
-                   help="beacons built up to this far off their nominal positions (default 0)")
-    p.add_argument("--temp-error-c", type=float, default=0.0,
-                   help="true air temperature minus the site's assumed one (default 0)")
-    p.add_argument("--transducer-spread-hz", type=float, default=0.0,
-                   help="each beacon's emitter resonance drawn within +-this of 40 kHz (default 0: identical parts)")
-    p.add_argument("--refine", default="edge_phase", choices=("none", "parabola", "phase", "edge", "edge_phase"),
-                   help="usloc pipeline's sub-sample refinement (default edge_phase, its phase offset calibrated)")
-    p.add_argument("--reading", default="sample", choices=("sample", "literal"),
-                   help="paper pipeline: argmax at every sample near the N/2 peak, or N/2 grid only")
-    p.add_argument("--no-calibrate", action="store_true", help="skip the on-axis calibration")
-    p.add_argument("--no-track", action="store_true",
-                   help="usloc pipeline: every frame on its own (no usloc.track across the repeats)")
-    p.add_argument("--survey", action="store_true",
-                   help="usloc pipeline: also survey the beacons from the grid after calibrating (default off)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    options.add_argument(p.add_argument_group("site"))
+    world = p.add_argument_group("twin world")
+    world.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    world.add_argument("--mount-error-mm", type=float, default=0.0,
+                       help="beacons built up to this far off their nominal positions (default 0)")
+    world.add_argument("--temp-error-c", type=float, default=0.0,
+                       help="true air temperature minus the site's assumed one (default 0)")
+    world.add_argument("--transducer-spread-hz", type=float, default=0.0,
+                       help="each beacon's emitter resonance drawn within +-this of 40 kHz "
+                       "(default 0: identical parts)")
+    meas = p.add_argument_group("measurement")
+    meas.add_argument("--repeats", type=int, default=100,
+                      help="triggers per beacon and point (default 100)")
+    meas.add_argument("--refine", default="edge_phase",
+                      choices=("none", "parabola", "phase", "edge", "edge_phase"),
+                      help="usloc pipeline's sub-sample refinement (default edge_phase, its "
+                      "phase offset calibrated)")
+    meas.add_argument("--reading", default="sample", choices=("sample", "literal"),
+                      help="paper pipeline: argmax at every sample near the N/2 peak, or N/2 "
+                      "grid only")
+    meas.add_argument("--no-calibrate", action="store_true", help="skip the on-axis calibration")
+    meas.add_argument("--no-track", action="store_true",
+                      help="usloc pipeline: every frame on its own (no usloc.track across the "
+                      "repeats)")
+    meas.add_argument("--survey", action="store_true",
+                      help="usloc pipeline: also survey the beacons from the grid after "
+                      "calibrating (default off)")
+    out = p.add_argument_group("output")
+    out.add_argument("--json", metavar="FILE", help="write the full results (schema: docs/twin.md)")
+    out.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args):

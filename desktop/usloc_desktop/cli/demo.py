@@ -5,14 +5,17 @@ HELP = "the twin in the paper's setup: a robot drives, the tag prints fixes at 1
 def add_arguments(p):
     from . import options
 
-    options.add_argument(p)
-    p.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
-    p.add_argument("--speed", type=float, default=0.3, help="robot speed, m/s (default 0.3)")
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
-    p.add_argument("--png", metavar="FILE", default="usloc-demo.png",
-                   help="picture written when there is no display (default usloc-demo.png)")
-    p.add_argument("--no-live", action="store_true", help="no live window even if a display exists")
-    p.add_argument("--realtime", action="store_true", help="pace the fixes to the simulated clock")
+    options.add_argument(p.add_argument_group("site"))
+    world = p.add_argument_group("twin world")
+    world.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    world.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
+    world.add_argument("--speed", type=float, default=0.3, help="robot speed, m/s (default 0.3)")
+    out = p.add_argument_group("output")
+    out.add_argument("--png", metavar="FILE", default="usloc-demo.png",
+                     help="picture written when there is no display (default usloc-demo.png)")
+    out.add_argument("--no-live", action="store_true",
+                     help="no live window even if a display exists")
+    out.add_argument("--realtime", action="store_true", help="pace the fixes to the simulated clock")
 
 
 def run(args):

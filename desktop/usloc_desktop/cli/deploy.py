@@ -4,18 +4,27 @@ HELP = "compile (mpy-cross) and copy (mpremote) the tag application to a board, 
 
 
 def add_arguments(p):
-    p.add_argument("--port", required=True, help="the board's serial port (or a vboard's device)")
-    p.add_argument("--site", help="site file to install (default: the paper's setup)")
-    p.add_argument("--march", help="mpy-cross architecture (default: asked of the board, e.g. armv7emsp, x64)")
-    p.add_argument("--output", choices=("text", "marvelmind", "both"), default="text",
-                   help="record format the tag sends (default text)")
-    p.add_argument("--realtime", action="store_true", help="virtual board: pace fixes to the wall clock")
-    p.add_argument("--no-start", action="store_true", help="copy only; do not soft-reset into main.py")
+    from . import options
+
+    board = p.add_argument_group("board")
+    board.add_argument("--port", required=True,
+                       help="the board's serial port (or a vboard's device)")
+    board.add_argument("--march", help="mpy-cross architecture (default: asked of the board, "
+                       "e.g. armv7emsp, x64)")
+    board.add_argument("--no-start", action="store_true",
+                       help="copy only; do not soft-reset into main.py")
+    options.add_argument(p.add_argument_group("site"), "the site the tag uses (site.json)")
+    tag = p.add_argument_group("tag options (tag.json)")
+    tag.add_argument("--output", choices=("text", "marvelmind", "both"), default="text",
+                     help="record format the tag sends (default text)")
+    tag.add_argument("--realtime", action="store_true",
+                     help="virtual board: pace fixes to the wall clock")
 
 
 def run(args):
+    from . import options
     from ..board.deploy import deploy
 
-    deploy(args.port, args.site, args.march, {"output": args.output, "realtime": args.realtime},
-           start=not args.no_start)
+    deploy(args.port, options.resolve(args.site), args.march,
+           {"output": args.output, "realtime": args.realtime}, start=not args.no_start)
     return 0

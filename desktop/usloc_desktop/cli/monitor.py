@@ -5,14 +5,23 @@ HELP = "read, validate, log and plot a tag's records (no --port: on a fresh virt
 
 
 def add_arguments(p):
-    p.add_argument("--port", help="the tag's serial port (default: start a virtual board and deploy to it)")
-    p.add_argument("--site", help="site file: the beacon map for the plot, and the virtual board's world")
-    p.add_argument("--log", default="usloc-log.jsonl", help="log file, .jsonl or .csv (default usloc-log.jsonl)")
-    p.add_argument("--count", type=int, help="stop after this many fixes")
-    p.add_argument("--seconds", type=float, help="stop after this long")
-    p.add_argument("--no-plot", action="store_true", help="no live plot even where a display exists")
-    p.add_argument("--quiet", action="store_true", help="do not print each fix on stdout")
-    p.add_argument("--seed", type=int, default=0, help="virtual board: the world's seed")
+    from . import options
+
+    board = p.add_argument_group("board")
+    board.add_argument("--port", help="the tag's serial port (default: start a virtual board and "
+                       "deploy to it)")
+    board.add_argument("--seed", type=int, default=0, help="virtual board: the world's seed")
+    options.add_argument(p.add_argument_group("site"),
+                         "the beacon map for the plot, and the virtual board's world")
+    out = p.add_argument_group("output")
+    out.add_argument("--log", default="usloc-log.jsonl",
+                     help="log file, .jsonl or .csv (default usloc-log.jsonl)")
+    out.add_argument("--no-plot", action="store_true",
+                     help="no live plot even where a display exists")
+    out.add_argument("--quiet", action="store_true", help="do not print each fix on stdout")
+    end = p.add_argument_group("end")
+    end.add_argument("--count", type=int, help="stop after this many fixes")
+    end.add_argument("--seconds", type=float, help="stop after this long")
 
 
 def calibrated_site(site, seed, path):
@@ -33,28 +42,14 @@ def run(args):
     import os
     import sys
 
-    from usloc import site as sitemod
-
+    from . import options
     from ..board.monitor import Log, Monitor, Plot
 
-    site = sitemod.load(args.site) if args.site else sitemod.preset("paper")
+    site = options.resolve(args.site)
     plot = None
     if not args.no_plot and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         plot = Plot(site)
-
-    def show(rec):
-        if plot:
-            plot.add(rec)
-        if rec["type"] == "fix" and not args.quiet:
-            ranges = " ".join("%d:%s" % (b["id"], b["reason"] if b["distance_mm"] is None else "%.1f" % b["distance_mm"])
-                              for b in rec["beacons"])
-            print("fix %5d  t %9.3f s  x %8.1f  y %8.1f  z %8.1f mm  %-15s ranges %s" % (
-                rec["seq"], rec["t_ms"] / 1e3, rec["x_mm"], rec["y_mm"], rec["z_mm"],
-                ("ok" if rec["settled"] else "ok, settling") if rec["valid"] else rec["reason"], ranges),
-                flush=True)
-        if rec["type"] == "notice":
-            print("tag %s: %s" % (rec["level"], rec["message"]), file=sys.stderr)
-
+    show = _shower(plot, args.quiet)
     # whatever ends the run (the count, Ctrl-C, a failed deploy): the summary, the log, the
     # board, its world server and its folder are closed, in reverse order of opening
     with contextlib.ExitStack() as stack:
@@ -70,6 +65,31 @@ def run(args):
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _shower(plot, quiet):
+    """The monitor's on_record: the plot, each fix on stdout (unless quiet), notices on stderr."""
+    import sys
+
+    def show(rec):
+        if plot:
+            plot.add(rec)
+        if rec["type"] == "fix" and not quiet:
+            print(fix_line(rec), flush=True)
+        if rec["type"] == "notice":
+            print("tag %s: %s" % (rec["level"], rec["message"]), file=sys.stderr)
+
+    return show
+
+
+def fix_line(rec):
+    """One fix record as a line: sequence, time, position, state and each beacon's range (mm)
+    or the reason it has none."""
+    ranges = " ".join("%d:%s" % (b["id"], b["reason"] if b["distance_mm"] is None
+                                 else "%.1f" % b["distance_mm"]) for b in rec["beacons"])
+    state = ("ok" if rec["settled"] else "ok, settling") if rec["valid"] else rec["reason"]
+    return "fix %5d  t %9.3f s  x %8.1f  y %8.1f  z %8.1f mm  %-15s ranges %s" % (
+        rec["seq"], rec["t_ms"] / 1e3, rec["x_mm"], rec["y_mm"], rec["z_mm"], state, ranges)
 
 
 def _virtual_board(site, seed, stack):
@@ -89,7 +109,8 @@ def _virtual_board(site, seed, stack):
     # as with a real installation: calibrate (usloc calibrate) before use, here in the twin
     cal_path = os.path.join(tmp, "site.json")
     calibrated_site(site, seed + 1, cal_path)
-    print("monitor: virtual board at %s, site calibrated in the twin, deploying" % board.device, file=sys.stderr)
+    print("monitor: virtual board at %s, site calibrated in the twin, deploying" % board.device,
+          file=sys.stderr)
     deploy(board.device, cal_path, tag_options={"realtime": True},
            log=lambda m: print(m, file=sys.stderr))
     return board.device

@@ -5,14 +5,19 @@ HELP = "coverage of a site's grid points, or a triangular beacon layout for a ro
 def add_arguments(p):
     from . import options
 
-    options.add_argument(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--room", metavar="WxL", help="room size in metres (e.g. 12x8): plan a layout")
-    p.add_argument("--ceiling", type=float, default=3.0, help="--room: ceiling height, m (default 3)")
-    p.add_argument("--tag-height", type=float, default=0.28, help="--room: tag height, m (default 0.28)")
-    p.add_argument("--side", type=float, help="--room: triangle side, m (default: the beam's reach)")
-    p.add_argument("--png", metavar="FILE", default="usloc-plan.png",
-                   help="--room: picture of the layout (default usloc-plan.png)")
+    options.add_argument(p.add_argument_group("site"))
+    room = p.add_argument_group("room layout")
+    room.add_argument("--room", metavar="WxL", help="room size in metres (e.g. 12x8): plan a layout")
+    room.add_argument("--ceiling", type=float, default=3.0,
+                      help="--room: ceiling height, m (default 3)")
+    room.add_argument("--tag-height", type=float, default=0.28,
+                      help="--room: tag height, m (default 0.28)")
+    room.add_argument("--side", type=float,
+                      help="--room: triangle side, m (default: the beam's reach)")
+    out = p.add_argument_group("output")
+    out.add_argument("--json", action="store_true", help="print JSON")
+    out.add_argument("--png", metavar="FILE", default="usloc-plan.png",
+                     help="--room: picture of the layout (default usloc-plan.png)")
 
 
 ROOM_MAX_M = 100.0

@@ -2,12 +2,17 @@
 world it measures; prints the port to give mpremote, `usloc deploy` or `usloc monitor`."""
 HELP = "start a virtual tag board on a pseudo-terminal, with the twin's world server"
 
+SPEED_MAX_M_S = 5.0
+
 
 def add_arguments(p):
+    from . import options
+
     p.add_argument("--dir", default="vboard", help="the board's filesystem folder (default ./vboard)")
-    p.add_argument("--site", help="site file of the world (default: the paper's setup)")
+    options.add_argument(p, "the world the board measures")
     p.add_argument("--seed", type=int, default=0, help="seed of the world's noise")
-    p.add_argument("--speed", type=float, default=500.0, help="robot speed, mm/s (default 500)")
+    p.add_argument("--speed", type=float, default=0.5,
+                   help="robot speed along its circle, m/s (default 0.5)")
     p.add_argument("--silent", default="", help="comma-separated beacon ids that never answer")
 
 
@@ -22,19 +27,22 @@ def parse_ids(text):
 
 def run(args):
     import signal
+    import sys
     import time
 
-    from usloc import site as sitemod
-
+    from . import options
     from ..board.vboard import launch
     from ..board.world_server import Trajectory
 
-    site = sitemod.load(args.site) if args.site else sitemod.preset("paper")
-    board, server = launch(site, args.dir, args.seed, parse_ids(args.silent),
-                           Trajectory.around(site, speed_mm_s=args.speed), keep_log=False)  # runs for ever
-    signal.signal(signal.SIGTERM, lambda *_: exit(0))  # `kill` too ends the interpreter it started
+    options.finite(args.speed, "--speed", 0, SPEED_MAX_M_S, "m/s", lo_open=True)
+    site = options.resolve(args.site)
+    path = Trajectory.around(site, speed_mm_s=args.speed * 1e3)
+    board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
+                           keep_log=False)  # runs for ever: no log of the frames served
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))  # `kill` too ends the interpreter it started
     print(board.device, flush=True)
-    print("vboard: folder %s, world at %s; Ctrl-C ends it" % (board.fs_dir, server.address), flush=True)
+    print("vboard: folder %s, world at %s; Ctrl-C ends it" % (board.fs_dir, server.address),
+          flush=True)
     try:
         while True:
             time.sleep(1)
