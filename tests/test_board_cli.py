@@ -67,7 +67,8 @@ def vboard_run(monkeypatch):
 
 
 def test_vboard_takes_a_preset_and_its_speed_in_m_s(vboard_run, capsys):
-    rc, _, given, closed = vboard_run(capsys, "--site", "paper", "--speed", "0.25", "--silent", "2")
+    rc, _, given, closed = vboard_run(capsys, "--site", "paper", "--speed", "0.25",
+                                      "--silent", "2")
     assert rc == 130 and len(closed) == 2  # Ctrl-C: the board and the world closed
     assert given["site"].name == "paper" and given["silent"] == [2]
     path = given["trajectory"]
@@ -88,7 +89,8 @@ def test_vboard_speed_default_is_0_5_m_s_and_a_file_still_works(vboard_run, caps
     (("--speed", "0"), "usloc vboard: error: --speed must be in (0, 5] m/s, got 0.0\n"),
     (("--speed", "500"), "usloc vboard: error: --speed must be in (0, 5] m/s, got 500.0\n"),
     (("--speed", "nan"), "usloc vboard: error: --speed must be in (0, 5] m/s, got nan\n"),
-    (("--site", "nowhere"), "usloc vboard: error: unknown site preset 'nowhere' (presets: paper)\n")])
+    (("--site", "nowhere"),
+     "usloc vboard: error: unknown site preset 'nowhere' (presets: paper)\n")])
 def test_vboard_bad_speed_or_site_is_one_line_and_exit_2(vboard_run, capsys, argv, message):
     rc, err, given, _ = vboard_run(capsys, *argv)
     assert (rc, err, given) == (2, message, {})  # nothing started
@@ -148,6 +150,7 @@ def test_deploy_takes_a_preset(vboard, capsys):  # noqa: F811 - the fixture
 
 
 def test_deploy_bad_site_is_one_line_and_exit_2_before_the_board_is_asked(capsys, tmp_path):
-    rc, out, err = run(capsys, "deploy", "--port", str(tmp_path / "no-such-port"), "--site", "nowhere")
+    rc, out, err = run(capsys, "deploy", "--port", str(tmp_path / "no-such-port"),
+                       "--site", "nowhere")
     assert (rc, out) == (2, "")
     assert err == "usloc deploy: error: unknown site preset 'nowhere' (presets: paper)\n"

@@ -18,7 +18,7 @@ import json
 import os
 import subprocess
 
-from ..board.deploy import DEVICE, ROOT
+from ..board.deploy import DEVICE, SHARED
 
 MP_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mp_tag.py")
 
@@ -34,7 +34,7 @@ def run(args=None, fixes=50):
     server = WorldServer(site, World(site, seed=0), Trajectory.around(site), keep_log=False)
     try:
         env = dict(os.environ, USLOC_WORLD=server.address,
-                   MICROPYPATH=os.pathsep.join((os.path.join(ROOT, "shared"), DEVICE)))
+                   MICROPYPATH=os.pathsep.join((os.path.dirname(SHARED), DEVICE)))
         r = subprocess.run([micropython_path(), "-X", "heapsize=256K", MP_SCRIPT, str(fixes)],
                            capture_output=True, text=True, timeout=120, env=env)
     finally:

@@ -13,13 +13,27 @@ import subprocess
 import sys
 import tempfile
 
+import usloc
 from usloc import site as sitemod
 
 from ..errors import InputError
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-SHARED = os.path.join(ROOT, "shared", "usloc")
-DEVICE = os.path.join(ROOT, "device")
+
+def _device_dir():
+    """The tag application's folder (device/*.py: top-level modules on the board). A wheel
+    installs it as usloc_desktop/device (pyproject.toml maps device/ there); in a source checkout,
+    which an editable install points at, it is the checkout's device/ beside desktop/."""
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # usloc_desktop
+    installed = os.path.join(package, "device")
+    if os.path.isdir(installed):
+        return installed
+    return os.path.join(os.path.dirname(os.path.dirname(package)), "device")
+
+
+# the board's code, found where this Python imports it from (a wheel or a source checkout)
+SHARED = os.path.dirname(os.path.abspath(usloc.__file__))  # the usloc package
+DEVICE = _device_dir()
+
 # sys.implementation._mpy: bits 0..7 the .mpy version, 8..9 its sub-version (viper and native code
 # load only where both match), 10..13 the architecture (MicroPython py/persistentcode.h)
 ARCHES = ("", "x86", "x64", "armv6", "armv6m", "armv7m", "armv7em", "armv7emsp", "armv7emdp",
@@ -84,13 +98,16 @@ def compile_all(stage, march):
     jobs += [(os.path.join(DEVICE, f), os.path.join(lib, f[:-3] + ".mpy"))
              for f in sorted(os.listdir(DEVICE)) if f.endswith(".py") and f != "main.py"]
     for src, dst in jobs:
-        _run("mpy-cross " + os.path.relpath(src, ROOT), [tool("mpy-cross"), "-march=" + march, "-o", dst, src], 60)
+        name = os.path.join(os.path.basename(os.path.dirname(src)), os.path.basename(src))
+        _run("mpy-cross " + name, [tool("mpy-cross"), "-march=" + march, "-o", dst, src], 60)
         made.append(dst)
     shutil.copy(os.path.join(DEVICE, "main.py"), os.path.join(stage, "main.py"))
     return made
 
 
 def stage_files(stage, march, site, tag_options=None):
+    """Everything the board gets, in the folder stage: the compiled modules (compile_all),
+    main.py, site.json (the Site's dict) and tag.json (tag_options + the site file's name)."""
     compile_all(stage, march)
     with open(os.path.join(stage, "site.json"), "w") as f:
         json.dump(site.to_dict(), f)
