@@ -9,12 +9,14 @@ import sys
 
 HELP = "run the benchmarks (DSP on the MicroPython unix port, ...) and print the figures"
 
-PROVIDERS = ("usloc_desktop.bench.dsp:run", "usloc_desktop.bench.twin:run", "usloc_desktop.bench.board:run")
+PROVIDERS = ("usloc_desktop.bench.dsp:run", "usloc_desktop.bench.twin:run",
+             "usloc_desktop.bench.board:run")
 
 
 def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print one JSON object (default: a table)")
-    p.add_argument("--frames", type=int, default=20, help="frames per DSP measurement (default 20)")
+    p.add_argument("--frames", type=int, default=20,
+                   help="frames per DSP measurement (default 20)")
 
 
 def run(args):
@@ -25,7 +27,8 @@ def run(args):
         try:
             out.update(getattr(importlib.import_module(mod_name), fn_name)(args))
         except Exception as e:  # keep the other figures; the failure is itself a figure
-            out["bench_" + mod_name.rsplit(".", 1)[-1] + "_error"] = "%s: %s" % (type(e).__name__, e)
+            name = "bench_" + mod_name.rsplit(".", 1)[-1] + "_error"
+            out[name] = "%s: %s" % (type(e).__name__, e)
     if args.json:
         print(json.dumps(out, indent=1, sort_keys=True))
     else:

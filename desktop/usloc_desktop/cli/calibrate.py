@@ -1,4 +1,5 @@
-"""`usloc calibrate`: fit range scale and offsets (the paper's 1.5-4.4 m series) into a site file."""
+"""`usloc calibrate`: fit range scale and offsets (the paper's 1.5-4.4 m series) into a site
+file."""
 HELP = "fit range scale/offset from known distances (twin or CSV) and write them into a site file"
 
 
@@ -30,36 +31,52 @@ def run(args):
     import sys
 
     from . import options
-    from ..analysis import calibration, campaign, pipelines
+    from ..analysis import calibration
     from .options import UsageError, finite, world_errors
-    from ..twin.world import World
 
     site = options.resolve(args.site)
     finite(args.repeats, "--repeats", 1, 100000)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
-    pl = None
     if args.csv:
-        cal = calibration.fit(calibration.read_csv(args.csv))
+        cal, pl = calibration.fit(calibration.read_csv(args.csv)), None
     else:
-        if args.survey and (not site.grid or site.plane_z_mm is None):
-            raise UsageError("--survey needs a site with a grid and plane_z_mm")
-        built = campaign.perturbed_site(site, args.mount_error_mm, args.seed) if args.mount_error_mm else site
-        world = World(built, seed=args.seed, temp_c=site.temp_c + args.temp_error_c)
-        pl = pipelines.usloc() if args.pipeline == "usloc" else pipelines.paper()
-        cal = calibration.calibrate(world, site, pl, repeats=args.repeats, survey_beacons=args.survey)
+        cal, pl = _in_twin(args, site)
     unknown = set(cal["beacon_offset_mm"]) - set(site.ids())
     if unknown:
         raise UsageError("measurements name beacons not in the site: %s" % sorted(unknown))
-    print("scale %.6f  offset %.2f mm  per beacon %s  fit rms %.2f mm  (%d measurements)%s" % (
-        cal["scale"], cal["offset_mm"], dict((k, round(v, 2)) for k, v in cal["beacon_offset_mm"].items()),
-        cal["rms_mm"], cal["n"], "  phase offset %.3f samples" % cal["phase_offset"] if "phase_offset" in cal else ""))
-    if cal.get("beacon_phase_offset"):
-        print("phase offset per beacon (added, samples) %s" % dict(
-            (k, round(v, 3)) for k, v in sorted(cal["beacon_phase_offset"].items())))
-    for bid, xyz in sorted(cal.get("beacons", {}).items()):
-        print("beacon %d surveyed at (%.1f, %.1f, %.1f) mm" % ((bid,) + tuple(xyz)))
+    _print(cal)
     if args.out:
         with open(args.out, "w") as f:
             json.dump(calibration.apply(site, cal, pl).to_dict(), f, indent=1)
         print("calibrate: wrote %s" % args.out, file=sys.stderr)
     return 0
+
+
+def _in_twin(args, site):
+    """The calibration measured in the twin (a world built with the mount and temperature
+    errors asked for): (fit dict, the pipeline calibrated)."""
+    from ..analysis import calibration, campaign, pipelines
+    from .options import UsageError
+    from ..twin.world import World
+
+    if args.survey and (not site.grid or site.plane_z_mm is None):
+        raise UsageError("--survey needs a site with a grid and plane_z_mm")
+    built = site
+    if args.mount_error_mm:
+        built = campaign.perturbed_site(site, args.mount_error_mm, args.seed)
+    world = World(built, seed=args.seed, temp_c=site.temp_c + args.temp_error_c)
+    pl = pipelines.usloc() if args.pipeline == "usloc" else pipelines.paper()
+    cal = calibration.calibrate(world, site, pl, repeats=args.repeats, survey_beacons=args.survey)
+    return cal, pl
+
+
+def _print(cal):
+    per = dict((k, round(v, 2)) for k, v in cal["beacon_offset_mm"].items())
+    phase = "  phase offset %.3f samples" % cal["phase_offset"] if "phase_offset" in cal else ""
+    print("scale %.6f  offset %.2f mm  per beacon %s  fit rms %.2f mm  (%d measurements)%s" % (
+        cal["scale"], cal["offset_mm"], per, cal["rms_mm"], cal["n"], phase))
+    if cal.get("beacon_phase_offset"):
+        print("phase offset per beacon (added, samples) %s" % dict(
+            (k, round(v, 3)) for k, v in sorted(cal["beacon_phase_offset"].items())))
+    for bid, xyz in sorted(cal.get("beacons", {}).items()):
+        print("beacon %d surveyed at (%.1f, %.1f, %.1f) mm" % ((bid,) + tuple(xyz)))

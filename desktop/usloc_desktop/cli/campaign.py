@@ -33,7 +33,8 @@ def add_arguments(p):
                       help="usloc pipeline: also survey the beacons from the grid after "
                       "calibrating (default off)")
     out = p.add_argument_group("output")
-    out.add_argument("--json", metavar="FILE", help="write the full results (schema: docs/twin.md)")
+    out.add_argument("--json", metavar="FILE",
+                     help="write the full results (schema: docs/twin.md)")
     out.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,8 +69,8 @@ def run(args):
     # the fixes whose every range the track was sure of (a cold start's first triggers are not)
     su = s["usloc"]["settled"]
     print("usloc, settled fixes only (%.0f %% of them): distance std max %s mm, x %s, y %s, "
-          "z %s, RMS %s" % (100 * su["fix_ok_frac"], _fmt(su["dist_std_mm_max"]), _fmt(su["x_std_mm_max"]),
-                            _fmt(su["y_std_mm_max"]), _fmt(su["z_std_mm_max"]), _fmt(su["rms_err_mm"])))
+          "z %s, RMS %s" % ((100 * su["fix_ok_frac"],) + tuple(_fmt(su[k]) for k in (
+              "dist_std_mm_max", "x_std_mm_max", "y_std_mm_max", "z_std_mm_max", "rms_err_mm"))))
     return 0
 
 

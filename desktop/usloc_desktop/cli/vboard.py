@@ -8,7 +8,8 @@ SPEED_MAX_M_S = 5.0
 def add_arguments(p):
     from . import options
 
-    p.add_argument("--dir", default="vboard", help="the board's filesystem folder (default ./vboard)")
+    p.add_argument("--dir", default="vboard",
+                   help="the board's filesystem folder (default ./vboard)")
     options.add_argument(p, "the world the board measures")
     p.add_argument("--seed", type=int, default=0, help="seed of the world's noise")
     p.add_argument("--speed", type=float, default=0.5,
@@ -39,7 +40,8 @@ def run(args):
     path = Trajectory.around(site, speed_mm_s=args.speed * 1e3)
     board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
                            keep_log=False)  # runs for ever: no log of the frames served
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))  # `kill` too ends the interpreter it started
+    # `kill` too ends the interpreter it started (the finally below)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     print(board.device, flush=True)
     print("vboard: folder %s, world at %s; Ctrl-C ends it" % (board.fs_dir, server.address),
           flush=True)
