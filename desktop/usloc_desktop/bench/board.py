@@ -40,7 +40,8 @@ def run(args=None, fixes=50):
     finally:
         server.close()
     if r.returncode:
-        raise RuntimeError("tag benchmark on the unix port failed: %s" % (r.stderr or r.stdout).strip()[-400:])
+        raise RuntimeError("tag benchmark on the unix port failed: %s"
+                           % (r.stderr or r.stdout).strip()[-400:])
     m = json.loads(r.stdout.strip().splitlines()[-1])
     slot, proc = m["slot_us"], m["proc_us"]
     tail = m["compute_us"] - 2 * proc  # frames 0 and 1 are processed during the next capture

@@ -4,7 +4,6 @@ Python floats), on the same twin frames, in one MicroPython process. Also CPytho
 same usloc source (plain Python there) and the detector's heap use per frame."""
 import os
 import subprocess
-import sys
 import tempfile
 
 import usloc
@@ -39,8 +38,8 @@ def run(args):
         with open(path, "wb") as f:
             f.write(b"".join(frames))
         p = subprocess.run([micropython_path(), "-X", "heapsize=8M", MP_SCRIPT, path, "3"],
-                           capture_output=True, text=True, env=dict(os.environ, MICROPYPATH=SHARED),
-                           timeout=600)
+                           capture_output=True, text=True, timeout=600,
+                           env=dict(os.environ, MICROPYPATH=SHARED))
     if p.returncode:
         raise RuntimeError("micropython: " + p.stderr.strip()[-500:])
     us_usloc, us_base, heap, diff, nb = (float(v) for v in p.stdout.split())

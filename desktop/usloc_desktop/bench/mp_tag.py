@@ -63,6 +63,7 @@ for i in range(20):
     t._measure(0, frame)
 proc = time.ticks_diff(time.ticks_us(), c0) / 20
 ranges = [(t.ids[k], t.values[k]) for k in range(3)]
-print(json.dumps({"period_us": period, "proc_us": proc, "compute_us": compute, "grown": grown, "fixes": FIXES,
-                  "base": base, "churn": churn, "slot_us": tag.period_us(site.capture),
+print(json.dumps({"period_us": period, "proc_us": proc, "compute_us": compute, "grown": grown,
+                  "fixes": FIXES, "base": base, "churn": churn,
+                  "slot_us": tag.period_us(site.capture),
                   "tracking_us": tag.tracking_period_us(site, ranges)}))

@@ -65,7 +65,9 @@ def _run(what, argv, timeout, cwd=None):
 
 
 def mpremote(port, *args, timeout=60):
-    return _run("mpremote " + " ".join(args[:2]), [tool("mpremote"), "connect", port] + list(args), timeout)
+    """mpremote's output for `mpremote connect port ARGS`; DeployError when it fails."""
+    return _run("mpremote " + " ".join(args[:2]), [tool("mpremote"), "connect", port] + list(args),
+                timeout)
 
 
 def board_arch(port):
@@ -132,19 +134,27 @@ def deploy(port, site=None, march=None, tag_options=None, start=True, log=print)
     if not isinstance(site, sitemod.Site):  # bad input first, before the board is asked
         site = sitemod.load(site) if site else sitemod.preset("paper")
     if march is None:
-        march, major, sub = board_arch(port)
-        if not march:
-            raise DeployError("the board reports no native architecture; pass --march")
-        emits = mpy_cross_version()
-        if (major, sub) != emits:
-            raise DeployError("the board loads .mpy v%d.%d, mpy-cross here emits v%d.%d" % ((major, sub) + emits))
+        march = native_march(port)
     with tempfile.TemporaryDirectory() as stage:
         stage_files(stage, march, site, tag_options)
-        log("deploy: %s modules compiled for %s; copying to %s" % (
-            len(os.listdir(os.path.join(stage, "lib"))) - 1 + len(os.listdir(os.path.join(stage, "lib", "usloc"))),
-            march, port))
-        _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "-r", "lib", "main.py", "site.json",
-                                "tag.json", ":."], 120, cwd=stage)
+        lib = os.path.join(stage, "lib")
+        modules = len(os.listdir(lib)) - 1 + len(os.listdir(os.path.join(lib, "usloc")))
+        log("deploy: %s modules compiled for %s; copying to %s" % (modules, march, port))
+        _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "-r", "lib",
+                                "main.py", "site.json", "tag.json", ":."], 120, cwd=stage)
     if start:
         start_app(port)
     return site
+
+
+def native_march(port):
+    """The board's architecture for mpy-cross, once the board is known to load the .mpy
+    version (and sub-version) that mpy-cross here emits."""
+    march, major, sub = board_arch(port)
+    if not march:
+        raise DeployError("the board reports no native architecture; pass --march")
+    emits = mpy_cross_version()
+    if (major, sub) != emits:
+        raise DeployError("the board loads .mpy v%d.%d, mpy-cross here emits v%d.%d"
+                          % ((major, sub) + emits))
+    return march

@@ -12,8 +12,8 @@ import time
 
 from usloc import records
 
-CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "settled", "x_mm", "y_mm", "z_mm",
-              "residual_mm", "beacons", "level", "message")
+CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "settled", "x_mm", "y_mm",
+              "z_mm", "residual_mm", "beacons", "level", "message")
 
 
 class Log:
@@ -34,8 +34,9 @@ class Log:
         else:
             row = dict(rec)
             if "beacons" in rec:
-                row["beacons"] = ";".join("%d:%s" % (b["id"], b["distance_mm"] if b["distance_mm"] is not None
-                                                     else b.get("reason", "")) for b in rec["beacons"])
+                row["beacons"] = ";".join(
+                    "%d:%s" % (b["id"], b["distance_mm"] if b["distance_mm"] is not None
+                               else b.get("reason", "")) for b in rec["beacons"])
             self._csv.writerow(row)
         self.f.flush()
 
@@ -97,7 +98,8 @@ class Monitor:
         self.connected.clear()
         while not self.stop and (end is None or time.monotonic() < end):
             try:
-                s = serial.Serial(self.port, self.baud, timeout=0.1)  # (pyserial drops stale input)
+                # opening drops what the port held before (pyserial flushes its input)
+                s = serial.Serial(self.port, self.baud, timeout=0.1)
                 self.connected.set()
                 return s
             except (serial.SerialException, OSError):
@@ -138,5 +140,6 @@ class Monitor:
 
     def summary(self):
         p = self.parser
-        return ("monitor: %d records, %d bad checksums, %d bad records, %d garbage bytes, %d reconnects"
-                % (self.received, p.bad_checksum, p.bad_format, p.garbage_bytes, self.reconnects))
+        return ("monitor: %d records, %d bad checksums, %d bad records, %d garbage bytes, "
+                "%d reconnects" % (self.received, p.bad_checksum, p.bad_format, p.garbage_bytes,
+                                   self.reconnects))

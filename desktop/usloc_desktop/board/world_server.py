@@ -38,8 +38,8 @@ class Trajectory:
         ys = [b.y_mm for b in site.beacons]
         cx, cy = sum(xs) / len(xs), sum(ys) / len(ys)
         r = radius_frac * min(math.hypot(x - cx, y - cy) for x, y in zip(xs, ys))
-        pts = [(cx + r * math.cos(2 * math.pi * k / sides), cy + r * math.sin(2 * math.pi * k / sides))
-               for k in range(sides)]
+        pts = [(cx + r * math.cos(2 * math.pi * k / sides),
+                cy + r * math.sin(2 * math.pi * k / sides)) for k in range(sides)]
         z = site.plane_z_mm if site.plane_z_mm is not None else 2720.0
         return cls(pts, z, speed_mm_s)
 

@@ -26,7 +26,8 @@ def coverage_circles(camp, site_beacons, path):
         ax.annotate("T%d" % bid, (x, y), textcoords="offset points", xytext=(5, 5))
     for p in camp["points"]:
         ax.plot(p["x_mm"], p["y_mm"], "o", color="green" if p["valid"] else "grey")
-        ax.annotate(p["name"], (p["x_mm"], p["y_mm"]), textcoords="offset points", xytext=(4, -10), fontsize=7)
+        ax.annotate(p["name"], (p["x_mm"], p["y_mm"]), textcoords="offset points",
+                    xytext=(4, -10), fontsize=7)
     ax.set_aspect("equal")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
@@ -54,12 +55,15 @@ def std_maps(camp, pipeline, what, labels, path, title):
     axes = np.atleast_1d(axes)
     for k, (ax, lab) in enumerate(zip(axes, labels)):
         xs, ys, g = _grid(camp, lambda p: (p[pipeline][what] or [None] * len(labels))[k])
+        # a cell of 600 x 500 mm around each point (the paper's grid spacing); colour 1-100 mm
         im = ax.imshow(np.log10(np.clip(g, 0.1, None)), origin="lower", cmap="viridis",
-                       extent=(xs[0] - 300, xs[-1] + 300, ys[0] - 250, ys[-1] + 250), vmin=0, vmax=2)
+                       extent=(xs[0] - 300, xs[-1] + 300, ys[0] - 250, ys[-1] + 250),
+                       vmin=0, vmax=2)
         for i, y in enumerate(ys):
             for j, x in enumerate(xs):
                 if not np.isnan(g[i, j]):
-                    ax.text(x, y, "%.1f" % g[i, j], ha="center", va="center", fontsize=7, color="w")
+                    ax.text(x, y, "%.1f" % g[i, j], ha="center", va="center", fontsize=7,
+                            color="w")
         ax.set_title(lab)
         ax.set_xlabel("x [mm]")
     axes[0].set_ylabel("y [mm]")
@@ -78,7 +82,8 @@ def cloud(camp, path):
     for name, col in (("paper", "C1"), ("usloc", "C0")):
         pts = np.array(camp["cloud_C1"].get(name) or np.zeros((0, 2)))
         if len(pts):
-            ax.plot(pts[:, 0], pts[:, 1], ".", color=col, alpha=0.5, label="%s (%d fixes)" % (name, len(pts)))
+            ax.plot(pts[:, 0], pts[:, 1], ".", color=col, alpha=0.5,
+                    label="%s (%d fixes)" % (name, len(pts)))
             ax.plot(*pts.mean(axis=0), "s", color=col, mec="k")
     if c1:
         ax.plot(c1[0]["x_mm"], c1[0]["y_mm"], "k+", ms=15, label="truth")

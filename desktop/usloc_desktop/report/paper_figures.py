@@ -1,6 +1,6 @@
 """The paper's published numbers (section 4) and the same figures taken from a campaign."""
 
-# (label, paper's value as text, function of (campaign, pipeline) -> (lo, hi) or value)
+
 def _std(camp, pl, names, beacon):
     v = [p[pl]["dist_std_mm"][beacon] for p in camp["points"] if p["name"] in names]
     v = [x for x in v if x is not None]  # None: the beacon gave fewer than 2 arrivals there
@@ -13,17 +13,24 @@ def _coord(camp, pl, axis):
 
 
 def _err(camp, pl):
-    v = [abs(e) for p in camp["points"] if p["valid"] for e in p[pl]["dist_err_mm"] if e is not None]
+    v = [abs(e) for p in camp["points"] if p["valid"] for e in p[pl]["dist_err_mm"]
+         if e is not None]
     return (min(v), max(v)) if v else None
 
 
+def _std_at(names, beacon):
+    """The row function of the distance std of beacon (its index) at the points named."""
+    return lambda c, pl: _std(c, pl, names, beacon)
+
+
+# (label, paper's value as text, function of (campaign, pipeline) -> (lo, hi), a value or None)
 ROWS = (
-    ("dist std T1 at A0,A1,B0,B1", "2.13-2.49", lambda c, pl: _std(c, pl, ("A0", "A1", "B0", "B1"), 0)),
-    ("dist std T2 at D0,D1,E0,E1", "2.48-3.66", lambda c, pl: _std(c, pl, ("D0", "D1", "E0", "E1"), 1)),
-    ("dist std T3 at C3,C4", "3.45-3.98", lambda c, pl: _std(c, pl, ("C3", "C4"), 2)),
-    ("dist std T1 at D2 (edge)", "6.99", lambda c, pl: _std(c, pl, ("D2",), 0)),
-    ("dist std T3 at D0", "5.95", lambda c, pl: _std(c, pl, ("D0",), 2)),
-    ("dist std T1 at E3 (outside)", "16.92", lambda c, pl: _std(c, pl, ("E3",), 0)),
+    ("dist std T1 at A0,A1,B0,B1", "2.13-2.49", _std_at(("A0", "A1", "B0", "B1"), 0)),
+    ("dist std T2 at D0,D1,E0,E1", "2.48-3.66", _std_at(("D0", "D1", "E0", "E1"), 1)),
+    ("dist std T3 at C3,C4", "3.45-3.98", _std_at(("C3", "C4"), 2)),
+    ("dist std T1 at D2 (edge)", "6.99", _std_at(("D2",), 0)),
+    ("dist std T3 at D0", "5.95", _std_at(("D0",), 2)),
+    ("dist std T1 at E3 (outside)", "16.92", _std_at(("E3",), 0)),
     ("z std, valid points", "1.83-3.28", lambda c, pl: _coord(c, pl, 2)),
     ("x std, valid points", "6.49-14.69", lambda c, pl: _coord(c, pl, 0)),
     ("y std, valid points", "<= 10.87", lambda c, pl: _coord(c, pl, 1)),
@@ -41,12 +48,13 @@ def _fmt(v):
 
 
 def _settled(camp):
-    """The campaign with usloc's figures over its settled fixes only (None: a campaign written
-    before the track had a settled flag)."""
+    """The campaign with usloc's figures over its settled fixes only (None: a campaign JSON
+    without the settled figures)."""
     if not all("settled" in p.get("usloc", {}) for p in camp["points"]):
         return None
     pts = [dict(p, usloc=p["usloc"]["settled"]) for p in camp["points"]]
-    return dict(camp, points=pts, summary=dict(camp["summary"], usloc=camp["summary"]["usloc"]["settled"]))
+    summary = dict(camp["summary"], usloc=camp["summary"]["usloc"]["settled"])
+    return dict(camp, points=pts, summary=summary)
 
 
 def table(camp):
@@ -58,7 +66,7 @@ def table(camp):
 
 
 def markdown(camp):
-    lines = ["| figure (mm) | paper | twin, paper pipeline | twin, usloc pipeline | usloc, settled fixes |",
-             "|---|---|---|---|---|"]
+    lines = ["| figure (mm) | paper | twin, paper pipeline | twin, usloc pipeline "
+             "| usloc, settled fixes |", "|---|---|---|---|---|"]
     lines += ["| %s | %s | %s | %s | %s |" % r for r in table(camp)]
     return "\n".join(lines) + "\n"
