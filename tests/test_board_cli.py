@@ -8,9 +8,11 @@ import time
 
 import pytest
 
-from test_board_e2e import vboard  # noqa: F401 - the fixture
+import test_board_e2e
 from usloc import site as sitemod
 from usloc_desktop import cli
+
+vboard = test_board_e2e.vboard  # the fixture, found by its name here
 
 
 def run(capsys, *argv):
@@ -82,7 +84,7 @@ def test_vboard_takes_a_preset_and_its_speed_in_m_s(vboard_run, capsys):
 def test_vboard_speed_default_is_0_5_m_s_and_a_file_still_works(vboard_run, capsys, tmp_path):
     rc, _, given, _ = vboard_run(capsys, "--site", _site_file(tmp_path))
     assert rc == 130 and given["site"].name == "four" and len(given["site"].beacons) == 4
-    assert given["trajectory"].speed == 500.0  # mm/s, as before the option was in m/s
+    assert given["trajectory"].speed == 500.0  # mm/s: the default 0.5 m/s
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -134,7 +136,7 @@ def test_monitor_bad_site_is_one_line_and_exit_2(capsys, tmp_path):
     assert not (tmp_path / "log.jsonl").exists()  # the site first, then the log
 
 
-def test_deploy_takes_a_preset(vboard, capsys):  # noqa: F811 - the fixture
+def test_deploy_takes_a_preset(vboard, capsys):
     board, _ = vboard(sitemod.preset("paper"), seed=12)
     rc, out, err = run(capsys, "deploy", "--port", board.device, "--site", "paper", "--no-start",
                        "--output", "both")

@@ -128,12 +128,14 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
 
     world_site = sitemod.preset("paper")
     board, server = vboard(world_site, seed=3)
-    assert deploy_mod.board_arch(board.device) == ("x64", 6, 3) and deploy_mod.mpy_cross_version() == (6, 3)
+    assert deploy_mod.board_arch(board.device) == ("x64", 6, 3)
+    assert deploy_mod.mpy_cross_version() == (6, 3)
     # as usloc monitor does: the site calibrated in the twin (another seed), then deployed
     path = str(tmp_path / "site.json")
     calibrated_site(world_site, 4, path)
     site = sitemod.load(path)
-    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100}, log=lambda *_: None, start=False)
+    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100}, log=lambda *_: None,
+                      start=False)
     got, parser = read_records(board.device, 100, start=True)
     fixes = [r for r in got if r["type"] == "fix"]
     assert [r["seq"] for r in fixes] == list(range(100))
@@ -146,7 +148,8 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
             assert got_b["id"] == bid and got_b["reason"] == reason
             if d is not None:
                 assert abs(got_b["distance_mm"] - d) <= 1e-6
-        assert abs(r["x_mm"] - fix.x) <= 1e-6 and abs(r["y_mm"] - fix.y) <= 1e-6 and abs(r["z_mm"] - fix.z) <= 1e-6
+        assert abs(r["x_mm"] - fix.x) <= 1e-6 and abs(r["y_mm"] - fix.y) <= 1e-6
+        assert abs(r["z_mm"] - fix.z) <= 1e-6
     assert sum(r["valid"] for r in fixes) >= 95
     # each track settles after its first arrivals (5 at >= 35 dB, ~20 at the beam edges)
     assert not fixes[0]["settled"] and sum(r["settled"] for r in fixes) >= 70
@@ -168,12 +171,14 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
 def test_marvelmind_stream_from_the_board(vboard):
     site = sitemod.preset("paper")
     board, server = vboard(site, seed=4)
-    deploy_mod.deploy(board.device, tag_options={"fixes": 10, "output": "both"}, log=lambda *_: None, start=False)
+    deploy_mod.deploy(board.device, tag_options={"fixes": 10, "output": "both"},
+                      log=lambda *_: None, start=False)
     got, parser = read_records(board.device, 10, kinds=("mm_distances",), start=True)
     fixes = [r for r in got if r["type"] == "fix"]
     pos = [r for r in got if r["type"] == "mm_position"]
     dist = [r for r in got if r["type"] == "mm_distances"]
-    assert [f["seq"] for f in fixes] == list(range(10)) and len(pos) == len(dist) == 10 and parser.bad_checksum == 0
+    assert [f["seq"] for f in fixes] == list(range(10))
+    assert len(pos) == len(dist) == 10 and parser.bad_checksum == 0
     for f, p, d in zip(fixes, pos, dist):
         assert (p["t_ms"], p["valid"], p["address"]) == (f["t_ms"], f["valid"], 99)
         assert all(abs(p[a] - f[a]) <= 0.5 for a in ("x_mm", "y_mm", "z_mm"))
@@ -187,11 +192,13 @@ def test_silent_and_unknown_beacons_are_reported_and_left_out(vboard, tmp_path):
         {"id": 3, "x_mm": 900, "y_mm": 1500}, {"id": 4, "x_mm": 900, "y_mm": -1500}],
         "plane_z_mm": 2720})
     board_site = world_site.to_dict()
-    board_site["beacons"].append({"id": 9, "x_mm": 2700, "y_mm": 1500, "z_mm": 0})  # no such beacon
+    # a beacon the board's site names that the world does not have
+    board_site["beacons"].append({"id": 9, "x_mm": 2700, "y_mm": 1500, "z_mm": 0})
     path = tmp_path / "site.json"
     path.write_text(json.dumps(board_site))
     board, server = vboard(world_site, seed=5, silent=[4])  # beacon 4 exists but never answers
-    deploy_mod.deploy(board.device, str(path), tag_options={"fixes": 20}, log=lambda *_: None, start=False)
+    deploy_mod.deploy(board.device, str(path), tag_options={"fixes": 20}, log=lambda *_: None,
+                      start=False)
     got, _ = read_records(board.device, 20, start=True)
     fixes = [r for r in got if r["type"] == "fix"]
     notes = [r["message"] for r in got if r["type"] == "notice"]
@@ -216,7 +223,8 @@ def test_a_site_file_that_does_not_parse_is_reported_and_the_tag_keeps_trying(vb
         f.write('{"beacons": [{"id": 1, "x_mm": 0}')  # torn file
     got, _ = read_records(board.device, 2, kinds=("notice",), timeout_s=10, start=True)
     errors = [r["message"] for r in got if r["type"] == "notice" and r["level"] == "ERROR"]
-    assert len(errors) >= 2 and all("site.json: not valid JSON" in m for m in errors)  # once a second
+    # reported once a second
+    assert len(errors) >= 2 and all("site.json: not valid JSON" in m for m in errors)
     # a good file arrives (mpremote, while the tag waits): the tag picks it up and measures
     good = sitemod.preset("paper").to_dict()
     with open(bad + ".new", "w") as f:
@@ -224,26 +232,30 @@ def test_a_site_file_that_does_not_parse_is_reported_and_the_tag_keeps_trying(vb
     os.replace(bad + ".new", bad)
     got, _ = read_records(board.device, 5, timeout_s=15)
     assert sum(r["type"] == "fix" for r in got) == 5
-    assert subprocess.run([deploy_mod.tool("mpremote"), "connect", board.device, "exec", "print(1+1)"],
-                          capture_output=True, timeout=30).stdout.strip() == b"2"
+    r = subprocess.run([deploy_mod.tool("mpremote"), "connect", board.device, "exec",
+                        "print(1+1)"], capture_output=True, timeout=30)
+    assert r.stdout.strip() == b"2"
 
 
 def test_a_mistyped_or_partial_tag_json_is_reported_and_the_tag_runs(vboard):
     import subprocess
 
     board, _ = vboard(sitemod.preset("paper"), seed=10)
-    deploy_mod.deploy(board.device, tag_options={"fixes": "5"}, log=lambda *_: None, start=False)  # a str
+    # "fixes" a str, not an int
+    deploy_mod.deploy(board.device, tag_options={"fixes": "5"}, log=lambda *_: None, start=False)
     got, _ = read_records(board.device, 3, start=True)
     errors = [r["message"] for r in got if r["type"] == "notice" and r["level"] == "ERROR"]
     assert errors == ["tag.json: fixes: expected int; using the defaults"]
     assert sum(r["type"] == "fix" for r in got) >= 3  # the defaults: fixes for ever
-    # a partial "board" keeps the other pins' defaults (it replaced the whole dict: KeyError)
+    # a partial "board" is merged into the pins' defaults: the pins it leaves out keep theirs
     with open(os.path.join(board.fs_dir, "tag.json"), "w") as f:
         json.dump({"site": "site.json", "fixes": 3, "board": {"cs": "PA4"}}, f)
     r = subprocess.run([deploy_mod.tool("mpremote"), "connect", board.device, "exec",
-                        "import tag; c = tag.load_config('tag.json', print); print(sorted(c['board'].items()), c['fixes'])"],
+                        "import tag; c = tag.load_config('tag.json', print); "
+                        "print(sorted(c['board'].items()), c['fixes'])"],
                        capture_output=True, text=True, timeout=30)
-    assert r.stdout.strip() == "[('adc', 'PA0'), ('ce', 'PC7'), ('cs', 'PA4'), ('spi', 1)] 3", r.stdout + r.stderr
+    assert r.stdout.strip() == "[('adc', 'PA0'), ('ce', 'PC7'), ('cs', 'PA4'), ('spi', 1)] 3", \
+        r.stdout + r.stderr
 
 
 def test_the_tag_survives_its_world_going_away_and_resumes(vboard):
@@ -260,7 +272,8 @@ def test_the_tag_survives_its_world_going_away_and_resumes(vboard):
     got, _ = read_records(board.device, 2, kinds=("notice",), timeout_s=15, parser=parser)
     errors = [r["message"] for r in got if r["type"] == "notice" and r["level"] == "ERROR"]
     assert any(m.startswith("hardware: ") and m.endswith("; retrying") for m in errors), errors
-    again = WorldServer(site, World(site, seed=11), Trajectory.around(site), port=server.port, keep_log=False)
+    again = WorldServer(site, World(site, seed=11), Trajectory.around(site), port=server.port,
+                        keep_log=False)
     try:
         got, _ = read_records(board.device, 3, timeout_s=15, parser=parser)
         assert sum(r["type"] == "fix" for r in got) >= 3  # reconnected by itself
@@ -275,12 +288,13 @@ def test_hand_over_between_triangles(vboard):
 
     # Figure 1 of the paper: a strip of triangles; the robot drives along it and back
     site = sitemod.from_dict({"beacons": [
-        {"id": 1, "x_mm": 0, "y_mm": 0}, {"id": 2, "x_mm": 1800, "y_mm": 0}, {"id": 3, "x_mm": 3600, "y_mm": 0},
-        {"id": 4, "x_mm": 900, "y_mm": 1500}, {"id": 5, "x_mm": 2700, "y_mm": 1500}], "plane_z_mm": 2720})
+        {"id": 1, "x_mm": 0, "y_mm": 0}, {"id": 2, "x_mm": 1800, "y_mm": 0},
+        {"id": 3, "x_mm": 3600, "y_mm": 0}, {"id": 4, "x_mm": 900, "y_mm": 1500},
+        {"id": 5, "x_mm": 2700, "y_mm": 1500}], "plane_z_mm": 2720})
     path = Trajectory([(600, 500), (3000, 500)], 2720, speed_mm_s=1200)
     board, _ = vboard(site, seed=9, trajectory=path)
-    deploy_mod.deploy(board.device, _write_site(board, site), tag_options={"fixes": 60}, log=lambda *_: None,
-                      start=False)
+    deploy_mod.deploy(board.device, _write_site(board, site), tag_options={"fixes": 60},
+                      log=lambda *_: None, start=False)
     got, _ = read_records(board.device, 60, start=True)
     fixes = [r for r in got if r["type"] == "fix"]
     assert len(fixes) == 60 and all(f["valid"] for f in fixes)
@@ -305,16 +319,19 @@ def test_mip_installs_the_app_from_package_json(vboard):
 
     with open(os.path.join(ROOT, "package.json")) as f:
         urls = json.load(f)["urls"]
-    board_files = sorted(["shared/usloc/" + n for n in os.listdir(os.path.join(ROOT, "shared", "usloc")) if n.endswith(".py")]
-                         + ["device/" + n for n in os.listdir(os.path.join(ROOT, "device"))
+    shared, device = os.path.join(ROOT, "shared", "usloc"), os.path.join(ROOT, "device")
+    board_files = sorted(["shared/usloc/" + n for n in os.listdir(shared) if n.endswith(".py")]
+                         + ["device/" + n for n in os.listdir(device)
                             if n.endswith(".py") and n != "main.py"])
     assert sorted(src for _, src in urls) == board_files  # package.json lists every board module
     board, _ = vboard(sitemod.preset("paper"))
     mp = deploy_mod.tool("mpremote")
     r = subprocess.run([mp, "connect", board.device, "mip", "install", "--target", "lib",
-                        os.path.join(ROOT, "package.json")], capture_output=True, text=True, timeout=60)
+                        os.path.join(ROOT, "package.json")], capture_output=True, text=True,
+                       timeout=60)
     assert r.returncode == 0, r.stderr
     r = subprocess.run([mp, "connect", board.device, "exec",
-                        "import tag, usloc.records as r; print(tag.period_us({'t0_us': 2944.0, 'n_samples': 2700, "
-                        "'ts_us': 4.0}), r.crc16_modbus(b'123456789'))"], capture_output=True, text=True, timeout=30)
+                        "import tag, usloc.records as r; print(tag.period_us({'t0_us': 2944.0, "
+                        "'n_samples': 2700, 'ts_us': 4.0}), r.crc16_modbus(b'123456789'))"],
+                       capture_output=True, text=True, timeout=30)
     assert r.stdout.split() == ["13744", str(0x4B37)]

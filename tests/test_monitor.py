@@ -9,11 +9,13 @@ import tty
 
 import serial
 
-from test_board_e2e import vboard  # noqa: F401 - the fixture
+import test_board_e2e
 from usloc import records
 from usloc import site as sitemod
 from usloc_desktop.board import deploy as deploy_mod
 from usloc_desktop.board.monitor import Log, Monitor
+
+vboard = test_board_e2e.vboard  # the fixture, found by its name here
 
 
 def test_every_valid_record_is_recovered_from_a_noisy_line(tmp_path):
@@ -28,8 +30,8 @@ def test_every_valid_record_is_recovered_from_a_noisy_line(tmp_path):
         noise = bytes(rng.randrange(256) for _ in range(rng.randrange(40)))
         false_starts += noise.count(b"$") + noise.count(b"\xff\x47")
         stream += noise
-        n = enc.fix_sentence(k, k, True, b"ok", True, rng.uniform(0, 2000), 1.0, 2720.0, 0.1, 3, [1, 2, 3],
-                             [3000.0, 3100.0, 3200.0], [None] * 3)
+        n = enc.fix_sentence(k, k, True, b"ok", True, rng.uniform(0, 2000), 1.0, 2720.0, 0.1, 3,
+                             [1, 2, 3], [3000.0, 3100.0, 3200.0], [None] * 3)
         stream += enc.text_view(n)
         sentence_bytes += n
         want.append(k)
@@ -60,7 +62,8 @@ def test_every_valid_record_is_recovered_from_a_noisy_line(tmp_path):
 
 def test_unplug_replug_and_reset_lose_nothing_received(vboard, tmp_path):
     board, _ = vboard(sitemod.preset("paper"), seed=8)
-    deploy_mod.deploy(board.device, tag_options={"realtime": True}, log=lambda *_: None, start=False)
+    deploy_mod.deploy(board.device, tag_options={"realtime": True}, log=lambda *_: None,
+                      start=False)
     log_path = str(tmp_path / "log.jsonl")
     mon = Monitor(board.device, Log(log_path))
     seen = []
@@ -94,7 +97,8 @@ def test_unplug_replug_and_reset_lose_nothing_received(vboard, tmp_path):
     seqs = [r["seq"] for r in fixes]
     gaps = [(a, b) for a, b in zip(seqs, seqs[1:]) if b != a + 1]
     # exactly two breaks: the unplug (a jump forward) and the reset (back to 0)
-    assert seqs[0] == 0 and len(gaps) == 2 and gaps[0][1] > gaps[0][0] + 1 and gaps[1][1] == 0, gaps
+    assert seqs[0] == 0 and len(gaps) == 2, gaps
+    assert gaps[0][1] > gaps[0][0] + 1 and gaps[1][1] == 0, gaps
     assert mon.reconnects >= 1 and board.resets >= 1
     with open(log_path) as f:
         logged = [json.loads(line) for line in f]

@@ -48,14 +48,15 @@ def test_demo_prints_fixes_at_13_hz(capsys, tmp_path, monkeypatch):
     png = tmp_path / "demo.png"
     rc, out, err = run(capsys, "demo", "--duration", "2", "--png", str(png))
     assert rc == 0 and png.stat().st_size > 1000
-    rows = [l.split() for l in out.splitlines() if not l.startswith("#")]
+    rows = [line.split() for line in out.splitlines() if not line.startswith("#")]
     assert len(rows) >= 20  # 2 s at >= 10 Hz (25.3 ms a beacon: 13.2 Hz)
     ok = [r for r in rows if r[-1] == "ok"]
     assert len(ok) >= 0.9 * len(rows)
     assert sorted(float(r[4]) for r in ok)[len(ok) // 2] < 40.0  # median xy error, mm
     # the tag's tracking across the drive: each beacon's track locks after its 5 acquiring
     # arrivals and stays locked (3 beacons: 12 ranges before that), and settles
-    m = re.search(r"refine edge_phase, (\d+) of (\d+) ranges with the beacon's track locked, (\d+) settled", err)
+    m = re.search(r"refine edge_phase, (\d+) of (\d+) ranges with the beacon's track locked, "
+                  r"(\d+) settled", err)
     locked, ranges, settled = int(m.group(1)), int(m.group(2)), int(m.group(3))
     assert ranges == 3 * len(rows) and locked >= ranges - 12 - 3 and settled >= 0.8 * ranges
 
@@ -63,12 +64,14 @@ def test_demo_prints_fixes_at_13_hz(capsys, tmp_path, monkeypatch):
 def test_calibrate_from_csv(capsys, tmp_path):
     csv = tmp_path / "m.csv"
     csv.write_text("beacon,true_mm,raw_mm\n" + "".join(
-        "%d,%.3f,%.3f\n" % (b, 1.002 * r - 150.0, r) for b in (1, 2, 3) for r in (1500, 2500, 3500, 4400)))
+        "%d,%.3f,%.3f\n" % (b, 1.002 * r - 150.0, r) for b in (1, 2, 3)
+        for r in (1500, 2500, 3500, 4400)))
     out_site = tmp_path / "site.json"
     rc, _, _ = run(capsys, "calibrate", "--csv", str(csv), "--out", str(out_site))
     assert rc == 0
     cal = json.loads(out_site.read_text())["calibration"]
-    assert cal["scale"] == pytest.approx(1.002, abs=1e-6) and cal["offset_mm"] == pytest.approx(-150.0, abs=1e-3)
+    assert cal["scale"] == pytest.approx(1.002, abs=1e-6)
+    assert cal["offset_mm"] == pytest.approx(-150.0, abs=1e-3)
 
 
 @pytest.mark.parametrize("argv", [
@@ -153,9 +156,11 @@ def _campaign_file(tmp_path, name, camp):
 
 def _small_campaign():
     # the least campaign JSON the report takes: 3 beacons, one point
-    pl = {"dist_std_mm": [1.0, 2.0, 3.0], "dist_err_mm": [0.1, 0.2, 0.3], "xyz_std_mm": [1.0, 1.0, 1.0]}
+    pl = {"dist_std_mm": [1.0, 2.0, 3.0], "dist_err_mm": [0.1, 0.2, 0.3],
+          "xyz_std_mm": [1.0, 1.0, 1.0]}
     return {"beacons": [{"id": i, "x_mm": 0.0, "y_mm": 0.0} for i in (1, 2, 3)],
-            "points": [dict(name="C1", x_mm=0.0, y_mm=0.0, z_mm=2720.0, valid=True, paper=pl, usloc=pl)],
+            "points": [dict(name="C1", x_mm=0.0, y_mm=0.0, z_mm=2720.0, valid=True, paper=pl,
+                            usloc=pl)],
             "summary": {"paper": {"rms_err_mm": 1.0}, "usloc": {"rms_err_mm": None}}}
 
 
@@ -201,8 +206,10 @@ BAD_NUMBERS = [
     (("report", "{report:no_beacons}"), "beacons"),
     (("report", "{report:string_x}"), "points[0].x_mm"),
 ]
-REPORTS = {"empty": {"points": [], "summary": {}}, "list": [1, 2], "no_summary": _broken(summary={}),
-           "two_beacons": _broken(point={"paper": {"dist_std_mm": [1.0, 2.0], "dist_err_mm": [0.0, 0.0]}}),
+REPORTS = {"empty": {"points": [], "summary": {}}, "list": [1, 2],
+           "no_summary": _broken(summary={}),
+           "two_beacons": _broken(point={"paper": {"dist_std_mm": [1.0, 2.0],
+                                                   "dist_err_mm": [0.0, 0.0]}}),
            "no_beacons": _broken(beacons=[]), "string_x": _broken(point={"x_mm": "0"})}
 
 
@@ -212,7 +219,8 @@ def test_bad_numbers_and_files_exit_2(capsys, tmp_path, monkeypatch, argv, name)
     subs = {"{ts3}": lambda: _site_file(tmp_path, "ts3.json", ts_us=3.0),
             "{n400}": lambda: _site_file(tmp_path, "n400.json", n_samples=400)}
     for case, camp in REPORTS.items():
-        subs["{report:%s}" % case] = lambda camp=camp, case=case: _campaign_file(tmp_path, case + ".json", camp)
+        subs["{report:%s}" % case] = \
+            lambda camp=camp, case=case: _campaign_file(tmp_path, case + ".json", camp)
     rc, out, err = run(capsys, *[subs[a]() if a in subs else a for a in argv])
     assert rc == 2
     assert err.count("\n") == 1 and err.startswith("usloc %s: error: " % argv[0])
@@ -231,5 +239,6 @@ def test_report_takes_a_beacon_without_ranges(capsys, tmp_path):
     camp = _small_campaign()
     camp["points"][0]["usloc"] = {"dist_std_mm": [1.0, None, 3.0], "dist_err_mm": [0.1, None, 0.3],
                                   "xyz_std_mm": None}
-    rc, out, _ = run(capsys, "report", _campaign_file(tmp_path, "c.json", camp), "--out", str(tmp_path / "r"))
+    rc, out, _ = run(capsys, "report", _campaign_file(tmp_path, "c.json", camp),
+                     "--out", str(tmp_path / "r"))
     assert rc == 0 and "| |dist error|, valid points | 6-21 | 0.10-0.30 | 0.10-0.30 |" in out
