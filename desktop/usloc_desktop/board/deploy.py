@@ -13,19 +13,36 @@ import subprocess
 import sys
 import tempfile
 
+import usloc
 from usloc import site as sitemod
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-SHARED = os.path.join(ROOT, "shared", "usloc")
-DEVICE = os.path.join(ROOT, "device")
+from ..errors import InputError
+
+
+def _device_dir():
+    """The tag application's folder (device/*.py: top-level modules on the board). A wheel
+    installs it as usloc_desktop/device (pyproject.toml maps device/ there); in a source checkout,
+    which an editable install points at, it is the checkout's device/ beside desktop/."""
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # usloc_desktop
+    installed = os.path.join(package, "device")
+    if os.path.isdir(installed):
+        return installed
+    return os.path.join(os.path.dirname(os.path.dirname(package)), "device")
+
+
+# the board's code, found where this Python imports it from (a wheel or a source checkout)
+SHARED = os.path.dirname(os.path.abspath(usloc.__file__))  # the usloc package
+DEVICE = _device_dir()
+
 # sys.implementation._mpy: bits 0..7 the .mpy version, 8..9 its sub-version (viper and native code
 # load only where both match), 10..13 the architecture (MicroPython py/persistentcode.h)
 ARCHES = ("", "x86", "x64", "armv6", "armv6m", "armv7m", "armv7em", "armv7emsp", "armv7emdp",
           "xtensa", "xtensawin", "rv32imc", "rv64imc")
 
 
-class DeployError(Exception):
-    pass
+class DeployError(InputError):
+    """The board at the port given cannot take the app (it does not answer, reports no
+    architecture or another .mpy version), or a tool it needs is missing: exit 2 in the CLI."""
 
 
 def tool(name):
@@ -48,7 +65,9 @@ def _run(what, argv, timeout, cwd=None):
 
 
 def mpremote(port, *args, timeout=60):
-    return _run("mpremote " + " ".join(args[:2]), [tool("mpremote"), "connect", port] + list(args), timeout)
+    """mpremote's output for `mpremote connect port ARGS`; DeployError when it fails."""
+    return _run("mpremote " + " ".join(args[:2]), [tool("mpremote"), "connect", port] + list(args),
+                timeout)
 
 
 def board_arch(port):
@@ -81,13 +100,16 @@ def compile_all(stage, march):
     jobs += [(os.path.join(DEVICE, f), os.path.join(lib, f[:-3] + ".mpy"))
              for f in sorted(os.listdir(DEVICE)) if f.endswith(".py") and f != "main.py"]
     for src, dst in jobs:
-        _run("mpy-cross " + os.path.relpath(src, ROOT), [tool("mpy-cross"), "-march=" + march, "-o", dst, src], 60)
+        name = os.path.join(os.path.basename(os.path.dirname(src)), os.path.basename(src))
+        _run("mpy-cross " + name, [tool("mpy-cross"), "-march=" + march, "-o", dst, src], 60)
         made.append(dst)
     shutil.copy(os.path.join(DEVICE, "main.py"), os.path.join(stage, "main.py"))
     return made
 
 
 def stage_files(stage, march, site, tag_options=None):
+    """Everything the board gets, in the folder stage: the compiled modules (compile_all),
+    main.py, site.json (the Site's dict) and tag.json (tag_options + the site file's name)."""
     compile_all(stage, march)
     with open(os.path.join(stage, "site.json"), "w") as f:
         json.dump(site.to_dict(), f)
@@ -106,23 +128,33 @@ def start_app(port):
         s.flush()
 
 
-def deploy(port, site_path=None, march=None, tag_options=None, start=True, log=print):
-    """Compile, copy and (start=True) run the tag app on the board at port; returns the Site."""
-    site = sitemod.load(site_path) if site_path else sitemod.preset("paper")  # bad input first
+def deploy(port, site=None, march=None, tag_options=None, start=True, log=print):
+    """Compile, copy and (start=True) run the tag app on the board at port; returns the Site.
+    site: a usloc.site.Site, a site file's path, or None (the paper's setup)."""
+    if not isinstance(site, sitemod.Site):  # bad input first, before the board is asked
+        site = sitemod.load(site) if site else sitemod.preset("paper")
     if march is None:
-        march, major, sub = board_arch(port)
-        if not march:
-            raise DeployError("the board reports no native architecture; pass --march")
-        emits = mpy_cross_version()
-        if (major, sub) != emits:
-            raise DeployError("the board loads .mpy v%d.%d, mpy-cross here emits v%d.%d" % ((major, sub) + emits))
+        march = native_march(port)
     with tempfile.TemporaryDirectory() as stage:
         stage_files(stage, march, site, tag_options)
-        log("deploy: %s modules compiled for %s; copying to %s" % (
-            len(os.listdir(os.path.join(stage, "lib"))) - 1 + len(os.listdir(os.path.join(stage, "lib", "usloc"))),
-            march, port))
-        _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "-r", "lib", "main.py", "site.json",
-                                "tag.json", ":."], 120, cwd=stage)
+        lib = os.path.join(stage, "lib")
+        modules = len(os.listdir(lib)) - 1 + len(os.listdir(os.path.join(lib, "usloc")))
+        log("deploy: %s modules compiled for %s; copying to %s" % (modules, march, port))
+        _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "-r", "lib",
+                                "main.py", "site.json", "tag.json", ":."], 120, cwd=stage)
     if start:
         start_app(port)
     return site
+
+
+def native_march(port):
+    """The board's architecture for mpy-cross, once the board is known to load the .mpy
+    version (and sub-version) that mpy-cross here emits."""
+    march, major, sub = board_arch(port)
+    if not march:
+        raise DeployError("the board reports no native architecture; pass --march")
+    emits = mpy_cross_version()
+    if (major, sub) != emits:
+        raise DeployError("the board loads .mpy v%d.%d, mpy-cross here emits v%d.%d"
+                          % ((major, sub) + emits))
+    return march
