@@ -7,4 +7,6 @@ endif
 
 SRC_USERMOD_C += $(ADCCAP_MOD_DIR)/modadccap.c
 SRC_USERMOD_LIB_C += $(ADCCAP_MOD_DIR)/adccap_core.c $(ADCCAP_MOD_DIR)/adccap_$(MCU_SERIES).c
+# No code: compile-time checks of the register layer against the port's CMSIS and LL headers.
+SRC_USERMOD_LIB_C += $(ADCCAP_MOD_DIR)/adccap_cmsis_$(MCU_SERIES).c
 CFLAGS_USERMOD += -I$(ADCCAP_MOD_DIR)
