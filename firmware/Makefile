@@ -1,6 +1,11 @@
 # make -C firmware          beacon ELF + BIN, adccap objects for both tag targets, sizes
 # make -C firmware host     host test programs (system gcc) into build/host/
-# Variables: BEACON_ID (1..254), BEACON_NETWORK (0..255), BUILD (output directory).
+# make -C firmware boards   the tag firmware: MicroPython + adccap + frozen usloc, for BOARDS,
+#                           into build/boards/<BOARD>/ (boards.sh; needs a MicroPython tree)
+# make -C firmware cmsis-check   adccap's register layers against ST's headers in that tree
+# Variables: BEACON_ID (1..254), BEACON_NETWORK (0..255), BUILD (output directory),
+# MICROPY_DIR (a MicroPython source tree; default ../shared/third_party/micropython beside the
+# repository), BOARDS (default NUCLEO_G474RE PYBV11), BOARD_JOBS (make -j per board, default 2).
 
 BEACON_ID ?= 1
 BEACON_NETWORK ?= 0
@@ -25,7 +30,7 @@ HOST_CFLAGS := -std=c11 -O1 -g $(WARN) -Ibeacon -Iadccap
 HOST_TESTS := test_protocol test_trigger test_nrf24 test_burst test_board test_adccap_core test_adccap_regs
 HOST_BIN := $(HOST_TESTS:%=$(BUILD)/host/%)
 
-.PHONY: all beacon adccap host clean FORCE
+.PHONY: all beacon adccap host boards cmsis-check clean FORCE
 all: beacon adccap
 
 beacon: $(BEACON_ELF:.elf=.bin)
@@ -92,6 +97,33 @@ $(BUILD)/host/test_board: HOST_CFLAGS += -include tests/fake_periph.h \
 $(HOST_BIN): $(wildcard beacon/*.h adccap/*.h tests/*.h)
 	@mkdir -p $(@D)
 	$(HOST_CC) $(HOST_CFLAGS) $(filter %.c,$^) -o $@
+
+# The tag firmware. Not part of `all`: it needs a MicroPython tree and takes minutes a board.
+MICROPY_DIR ?= $(abspath $(CURDIR)/../../shared/third_party/micropython)
+BOARDS ?= NUCLEO_G474RE PYBV11
+BOARD_JOBS ?= 2
+
+boards:
+	@BOARD_JOBS=$(BOARD_JOBS) CROSS=$(CROSS) bash boards.sh "$(MICROPY_DIR)" "$(BUILD)/boards" $(BOARDS)
+
+# The checks of adccap_cmsis_<series>.c, which the port build also compiles: here with the
+# project's warnings, against the CMSIS device headers and LL drivers of MICROPY_DIR's stm32lib.
+ADCCAP_DIR ?= adccap
+CMSIS_MCU_g4 := STM32G474xx
+CMSIS_MCU_f4 := STM32F405xx
+ST_INC = -isystem $(MICROPY_DIR)/lib/CMSIS_6/CMSIS/Core/Include \
+	-isystem $(MICROPY_DIR)/lib/stm32lib/CMSIS/STM32$(1)xx/Include \
+	-isystem $(MICROPY_DIR)/lib/stm32lib/STM32$(1)xx_HAL_Driver/Inc
+
+cmsis-check:
+	@test -e "$(MICROPY_DIR)/lib/stm32lib/CMSIS/STM32G4xx/Include/stm32g4xx.h" -a \
+		-e "$(MICROPY_DIR)/lib/stm32lib/CMSIS/STM32F4xx/Include/stm32f4xx.h" || \
+		{ echo "cmsis-check: no ST headers under MICROPY_DIR=$(MICROPY_DIR)/lib/stm32lib (a MicroPython tree with its stm32 submodules)" >&2; exit 1; }
+	$(CROSS)gcc $(ARM_HF) $(ARM_CFLAGS) -fsyntax-only -D$(CMSIS_MCU_g4) $(call ST_INC,G4) \
+		-I$(ADCCAP_DIR) $(ADCCAP_DIR)/adccap_cmsis_g4.c
+	$(CROSS)gcc $(ARM_HF) $(ARM_CFLAGS) -fsyntax-only -D$(CMSIS_MCU_f4) $(call ST_INC,F4) \
+		-I$(ADCCAP_DIR) $(ADCCAP_DIR)/adccap_cmsis_f4.c
+	@echo "cmsis-check: adccap_g4.h and adccap_f4.h agree with ST's headers"
 
 clean:
 	rm -rf $(BUILD)

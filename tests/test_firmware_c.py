@@ -126,19 +126,3 @@ def test_host_unit(build, name, min_checks):
     assert p.returncode == 0 and m.group(2) == "0", p.stdout
     assert int(m.group(1)) >= min_checks, p.stdout
 
-
-@pytest.mark.parametrize("board", ["NUCLEO_G474RE", "PYBV11"])
-def test_micropython_firmware_with_adccap(board):
-    mpy = os.environ.get("MICROPY_DIR")
-    if not mpy:
-        pytest.skip("MICROPY_DIR not set: the MicroPython firmware with adccap is built only against "
-                    "a MicroPython checkout (see firmware/README.md)")
-    build_dir = os.path.join(mpy, "ports", "stm32", "build-%s-usloc" % board)
-    p = subprocess.run(["make", "-C", os.path.join(mpy, "ports", "stm32"), "-j2", "BOARD=" + board,
-                        "BUILD=" + build_dir, "USER_C_MODULES=" + FIRMWARE],
-                       capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-4000:] + p.stderr[-4000:]
-    with open(os.path.join(build_dir, "firmware.map")) as f:
-        linked = f.read()
-    for symbol in ("adccap_user_cmodule", "adccap_start", "adccap_poll"):
-        assert symbol in linked
