@@ -8,6 +8,9 @@
 # The port's usual set (include("$(PORT_DIR)/boards/manifest.py"): asyncio, dht, onewire) is
 # left out: the tag uses none of them, and NUCLEO_G474RE's 352 KiB firmware region does not
 # hold them beside usloc (`mpremote mip install asyncio` puts one on the filesystem).
+#
+# package() and freeze() come from MicroPython's tools/manifestfile.py, which runs this file.
+# ruff: noqa: F821
 
 # shared/usloc -> the usloc package (usloc/dsp.py, ...).
 package("usloc", base_path="../shared")
