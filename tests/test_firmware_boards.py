@@ -28,7 +28,7 @@ KIB = 1024
 def need_tree():
     if not os.path.isfile(os.path.join(MICROPY_DIR, "ports", "stm32", "Makefile")):
         pytest.skip("no MicroPython tree at %s: set MICROPY_DIR to a MicroPython clone with its "
-                    "stm32 submodules (firmware/README.md, 'Building the tag firmware')"
+                    "stm32 submodules (firmware/README.md, 'The tag firmware')"
                     % MICROPY_DIR)
     if not shutil.which("arm-none-eabi-gcc"):
         pytest.skip("arm-none-eabi-gcc not installed (tools/setup.sh)")
