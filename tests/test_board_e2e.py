@@ -336,3 +336,39 @@ def test_mip_installs_the_app_from_package_json(vboard):
                         "'n_samples': 2700, 'ts_us': 4.0}), r.crc16_modbus(b'123456789'))"],
                        capture_output=True, text=True, timeout=30)
     assert r.stdout.split() == ["13744", str(0x4B37)]
+
+
+def test_deploy_asks_the_board_whether_the_app_is_frozen(vboard):
+    board, _ = vboard(sitemod.preset("paper"), seed=3)
+    frozen, names = deploy_mod.frozen_app(board.device)
+    assert frozen is False  # the unix port's firmware holds no usloc
+    assert names == sorted(os.listdir(board.fs_dir))
+    deploy_mod.deploy(board.device, tag_options={"fixes": 1}, log=lambda *_: None, start=False)
+    frozen, names = deploy_mod.frozen_app(board.device)
+    assert frozen is False and {"lib", "main.py", "site.json", "tag.json"} <= set(names)
+
+
+def test_a_board_with_the_app_frozen_gets_only_its_site_and_options(vboard, monkeypatch):
+    """As on a firmware from `make -C firmware boards`: the probe answers frozen (the unix port
+    cannot), deploy copies site.json and tag.json, compiles nothing, and says what shadows or
+    wastes space."""
+    board, _ = vboard(sitemod.preset("paper"), seed=4)
+    os.makedirs(os.path.join(board.fs_dir, "lib"))
+    open(os.path.join(board.fs_dir, "tag.mpy"), "wb").close()
+    real = deploy_mod.frozen_app
+    monkeypatch.setattr(deploy_mod, "frozen_app", lambda port: (True, real(port)[1]))
+    monkeypatch.setattr(deploy_mod, "compile_all", lambda *a: pytest.fail("compiled"))
+    lines = []
+    site = sitemod.preset("paper")
+    deploy_mod.deploy(board.device, site, tag_options={"output": "both"}, log=lines.append,
+                      start=False)
+    assert sorted(os.listdir(board.fs_dir)) == ["lib", "site.json", "tag.json", "tag.mpy"]
+    assert os.listdir(os.path.join(board.fs_dir, "lib")) == []
+    with open(os.path.join(board.fs_dir, "site.json")) as f:
+        assert sitemod.from_dict(json.load(f)).to_dict() == site.to_dict()
+    with open(os.path.join(board.fs_dir, "tag.json")) as f:
+        assert json.load(f) == {"output": "both", "site": "site.json"}
+    assert lines[0].startswith("deploy: usloc and the tag are frozen")
+    assert "tag.mpy in the board's folder shadow the frozen modules" in lines[1]
+    assert "mpremote rm -r :tag.mpy" in lines[1]
+    assert "lib/ on the board is not imported" in lines[2] and len(lines) == 3

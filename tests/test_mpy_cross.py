@@ -37,6 +37,7 @@ def test_deploy_refuses_a_board_whose_mpy_sub_version_differs(monkeypatch):
     from usloc_desktop.board import deploy
 
     emits = deploy.mpy_cross_version()
+    monkeypatch.setattr(deploy, "frozen_app", lambda port: (False, []))
     monkeypatch.setattr(deploy, "board_arch", lambda port: ("x64", emits[0], emits[1] ^ 1))
     with pytest.raises(deploy.DeployError) as e:
         deploy.deploy("no-such-port", log=lambda *_: None)

@@ -3,8 +3,14 @@ architecture, copy with mpremote, start it.
 
 On the board: lib/usloc/*.mpy (shared/usloc), lib/<module>.mpy (device/ but main.py),
 main.py (source: the board runs it at boot), site.json (validated here first) and tag.json (the
-tag's options). Paths are relative to the board's working directory: "/" on a NUCLEO, "/flash"
-on a pyboard, the board folder of a virtual board."""
+tag's options). Paths are relative to the board's working directory: "/flash" on the STM32
+boards, the board folder of a virtual board.
+
+A board whose firmware has usloc and the tag frozen in (`make -C firmware boards`) gets only
+site.json and tag.json: its sys.path is ['', '.frozen', '/flash', '/flash/lib'], so modules in
+lib/ would never be imported, and files of the same names in its folder would shadow the frozen
+ones (both are reported)."""
+import ast
 import json
 import os
 import re
@@ -81,6 +87,40 @@ def board_arch(port):
     return (ARCHES[arch] if arch < len(ARCHES) else ""), v & 0xFF, (v >> 8) & 3
 
 
+# Run on the board: the tag modules importable from '.frozen' alone, then its folder's names.
+_FROZEN_PROBE = """import os, sys
+p = sys.path[:]
+sys.path[:] = ['.frozen']
+f = []
+for m in ('usloc', 'tag'):
+    try:
+        __import__(m)
+        f.append(m)
+    except ImportError:
+        pass
+sys.path[:] = p
+print(repr(f))
+print(repr(sorted(os.listdir())))"""
+
+
+def frozen_app(port):
+    """(frozen, names): whether the board's firmware holds usloc and the tag app frozen
+    (mpremote soft-resets first, so nothing is imported yet), and the names in its folder."""
+    out = mpremote(port, "exec", _FROZEN_PROBE).strip().splitlines()
+    try:
+        frozen, names = ast.literal_eval(out[-2]), ast.literal_eval(out[-1])
+    except (IndexError, ValueError, SyntaxError):
+        raise DeployError("the board did not say which modules are frozen (got %r)"
+                          % "\n".join(out)[-80:])
+    return frozen == ["usloc", "tag"], names
+
+
+def shadows(names):
+    """Names in the board's folder that would be imported before the frozen modules."""
+    app = {"usloc"} | {f[:-3] for f in os.listdir(DEVICE) if f.endswith(".py")} - {"main"}
+    return [n for n in names if n.rsplit(".", 1)[0] in app]
+
+
 def mpy_cross_version():
     """(version, sub-version) of the .mpy files mpy-cross emits (`--version`: "... mpy v6.3")."""
     out = _run("mpy-cross --version", [tool("mpy-cross"), "--version"], 30)
@@ -111,11 +151,16 @@ def stage_files(stage, march, site, tag_options=None):
     """Everything the board gets, in the folder stage: the compiled modules (compile_all),
     main.py, site.json (the Site's dict) and tag.json (tag_options + the site file's name)."""
     compile_all(stage, march)
+    write_config(stage, site, tag_options)
+    return site
+
+
+def write_config(stage, site, tag_options):
+    """site.json (the Site's dict) and tag.json (tag_options + the site file's name) in stage."""
     with open(os.path.join(stage, "site.json"), "w") as f:
         json.dump(site.to_dict(), f)
     with open(os.path.join(stage, "tag.json"), "w") as f:
         json.dump(dict(tag_options or {}, site="site.json"), f)
-    return site
 
 
 def start_app(port):
@@ -130,11 +175,39 @@ def start_app(port):
 
 def deploy(port, site=None, march=None, tag_options=None, start=True, log=print):
     """Compile, copy and (start=True) run the tag app on the board at port; returns the Site.
-    site: a usloc.site.Site, a site file's path, or None (the paper's setup)."""
+    site: a usloc.site.Site, a site file's path, or None (the paper's setup). A board with
+    the app frozen in its firmware gets site.json and tag.json only."""
     if not isinstance(site, sitemod.Site):  # bad input first, before the board is asked
         site = sitemod.load(site) if site else sitemod.preset("paper")
-    if march is None:
-        march = native_march(port)
+    frozen, names = frozen_app(port)
+    if frozen:
+        deploy_config(port, site, tag_options, names, log)
+    else:
+        deploy_modules(port, site, march or native_march(port), tag_options, log)
+    if start:
+        start_app(port)
+    return site
+
+
+def deploy_config(port, site, tag_options, names, log):
+    """site.json and tag.json to a board whose firmware has the app frozen."""
+    with tempfile.TemporaryDirectory() as stage:
+        write_config(stage, site, tag_options)
+        log("deploy: usloc and the tag are frozen in the board's firmware; copying site.json "
+            "and tag.json to %s" % port)
+        _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "site.json",
+                                "tag.json", ":."], 120, cwd=stage)
+    hiding = shadows(names)
+    if hiding:
+        log("deploy: warning: %s in the board's folder shadow the frozen modules (the board "
+            "runs them instead): mpremote rm -r :%s" % (", ".join(hiding), " :".join(hiding)))
+    if "lib" in names:
+        log("deploy: lib/ on the board is not imported before the frozen modules; "
+            "`mpremote rm -r :lib` frees its space")
+
+
+def deploy_modules(port, site, march, tag_options, log):
+    """The compiled modules, main.py, site.json and tag.json to the board."""
     with tempfile.TemporaryDirectory() as stage:
         stage_files(stage, march, site, tag_options)
         lib = os.path.join(stage, "lib")
@@ -142,9 +215,6 @@ def deploy(port, site=None, march=None, tag_options=None, start=True, log=print)
         log("deploy: %s modules compiled for %s; copying to %s" % (modules, march, port))
         _run("mpremote fs cp", [tool("mpremote"), "connect", port, "fs", "cp", "-r", "lib",
                                 "main.py", "site.json", "tag.json", ":."], 120, cwd=stage)
-    if start:
-        start_app(port)
-    return site
 
 
 def native_march(port):

@@ -1,5 +1,6 @@
 """`usloc deploy`: compile the tag app with mpy-cross for the board's architecture and copy it
-with mpremote (lib/usloc/*.mpy, lib/*.mpy, main.py, site.json, tag.json), then start it."""
+with mpremote (lib/usloc/*.mpy, lib/*.mpy, main.py, site.json, tag.json), then start it; a
+board whose firmware has the app frozen gets site.json and tag.json only."""
 HELP = "compile (mpy-cross) and copy (mpremote) the tag application to a board, then start it"
 
 
