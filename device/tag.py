@@ -16,16 +16,20 @@ import time
 
 from micropython import const
 
-from usloc import coverage, dsp, radio, records, solve
+from usloc import coverage, dsp, fuse, radio, ranging, records, solve
 from usloc import site as sitemod
 
 SCAN_AFTER_INVALID = 2  # consecutive invalid fixes that count as a lost track
 DROP_AFTER_MISSES = 3  # consecutive misses after which a tracked beacon is left out until a scan
 KEEP_FRACTION = 0.8  # keep the current beacons while their geometry is this good vs the best
 MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks arithmetic
+RANGE_VAR_MM2 = 1.0  # a settled range's variance for the filter (usloc.fuse)
+UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
+PICK_VAR_MM2 = 2.0  # the filter picks the carrier period while its predicted range is this sure
+GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, the filter started again
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
-            "address": 99, "realtime": False, "fixes": -1,
+            "address": 99, "realtime": False, "fixes": -1, "range_epoch": "arrival",
             "board": {"spi": 1, "cs": "PB6", "ce": "PC7", "adc": "PA0"}}
 _TEXT = const(1)  # Tag.mode bits: $USLOC sentences,
 _MARVELMIND = const(2)  # Marvelmind packets
@@ -155,6 +159,18 @@ class Tag:
         self.dropped = []
         self.scan_from = 0
         self.scanning = False
+        # the range filter (usloc.fuse): each range at the instant its burst reached the tag
+        # ("arrival": trigger + flight; "trigger": the trigger's instant, as the twin renders)
+        self.flt = fuse.Filter(len(self.all_ids))
+        self.slot = {}
+        for j in range(len(self.all_ids)):
+            self.slot[self.all_ids[j]] = j
+        self.t_trig = [0] * m  # each range's trigger and its instant (us)
+        self.t_rng = [0] * m
+        self.flight = cfg.get("range_epoch", "arrival") == "arrival"
+        self.kf_state = 0  # $USKF: 0 not running, 1 running, 2 (re)started at this fix
+        self.kf_used = 0
+        self.kf_gated = 0
 
     # -- output ---------------------------------------------------------------------------
     def notice(self, level, message):
@@ -172,6 +188,9 @@ class Tag:
             self.out.write(enc.text_view(enc.fix_sentence(
                 t_ms, self.seq, fix.ok, reason, settled, fix.x, fix.y, fix.z, fix.residual_mm, n,
                 self.ids, self.values, self.reasons)))
+            f = self.flt
+            self.out.write(enc.text_view(enc.kf_sentence(
+                t_ms, self.seq, self.kf_state, f.t_us, f.x, f.P, self.kf_used, self.kf_gated)))
         if self.mode & _MARVELMIND:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,
@@ -252,19 +271,47 @@ class Tag:
         return n
 
     # -- one fix ----------------------------------------------------------------------------
-    def _trigger(self, beacon, buf):
-        radio.encode_into(self.pkt, self.site.network, beacon, self.trigger_seq)
+    def _trigger(self, k, buf):
+        radio.encode_into(self.pkt, self.site.network, self.ids[k], self.trigger_seq)
         self.trigger_seq = (self.trigger_seq + 1) & 0xFFFF
+        self.t_trig[k] = self.hw.now_us()
         self.hw.start(self.pkt, buf)
+
+    def _flight_us(self, index):
+        c = self.site.capture
+        return int(c["t0_us"] + index * c["ts_us"]) if self.flight else 0
+
+    def _predicted_q8(self, k):
+        """The filter's arrival (samples x 256) for range k if its range is sure enough, else -1
+        (the beacon's track picks the period on its own)."""
+        f = self.flt
+        if not f.running:
+            return -1
+        b = self.pos[self.ids[k]]
+        d = f.range_at(self.t_trig[k], b[0], b[1], b[2])
+        if self.flight:  # at the arrival: the flight of that range, once more
+            d = f.range_at(self.t_trig[k] + self._flight_us(self._index(k, d)), b[0], b[1], b[2])
+        if f.pred[1] > PICK_VAR_MM2:
+            return -1
+        i = self._index(k, d)
+        return int(i * 256 + 0.5) if i > 0 else -1
+
+    def _index(self, k, d):
+        cal = self.site.calibration
+        c = self.site.capture
+        off = cal["offset_mm"] + cal["beacon_offset_mm"].get(self.ids[k], 0.0)
+        return ranging.index_for_distance(d, self.site.temp_c, self.site.rh, c["t0_us"],
+                                          c["ts_us"], cal["scale"], off)
 
     def _measure(self, k, frame):
         if frame is None:
             self.reasons[k] = b"no_frame"
             return
-        r = self.tracks.detect(self.ids[k], frame)
+        r = self.tracks.detect(self.ids[k], frame, self._predicted_q8(k))
         self.sure[k] = self.tracks.settled
         if r.code == dsp.ARRIVAL_OK:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
+            self.t_rng[k] = (self.t_trig[k] + self._flight_us(r.index)) & MASK_US
             self.reasons[k] = None
         else:
             self.reasons[k] = self.tokens[r.code]
@@ -273,11 +320,11 @@ class Tag:
         n = self.choose()
         ids = self.ids
         t_ms = (self.hw.now_us() // 1000) & MASK_US
-        self._trigger(ids[0], self.bufs[0])
+        self._trigger(0, self.bufs[0])
         for k in range(n):
             frame = self.hw.wait()
             if k + 1 < n:
-                self._trigger(ids[k + 1], self.bufs[(k + 1) & 1])
+                self._trigger(k + 1, self.bufs[(k + 1) & 1])
             self._measure(k, frame)
         pts = []
         dist = []
@@ -287,11 +334,44 @@ class Tag:
                 dist.append(self.values[k])
         self.tracks.keep_only(ids, n)
         fix = solve.locate(pts, dist, self.cfg["method"], self.height)
+        self._fuse(fix, n)
         self._emit(t_ms, fix, n)
         self._track(fix, n)
         self.seq = (self.seq + 1) & 0xFFFF
         self.fixes += 1
         return fix
+
+    def _fuse(self, fix, n):
+        """Each range of this fix into the filter at its own instant; a beacon gated out
+        GATE_REPORT times in a row is reported and the filter starts again from the fix."""
+        f = self.flt
+        self.kf_used = self.kf_gated = 0
+        if f.running and f.dt_s(self.t_trig[0]) > fuse.MAX_DT_S:
+            f.running = False
+        restart = not f.running
+        for k in range(n):
+            if self.reasons[k] is not None or not f.running:
+                continue
+            b = self.pos[self.ids[k]]
+            j = self.slot[self.ids[k]]
+            var = RANGE_VAR_MM2 if self.sure[k] else UNSETTLED_VAR_MM2
+            if f.update(j, self.t_rng[k], b[0], b[1], b[2], self.values[k], var):
+                self.kf_used += 1
+            else:
+                self.kf_gated += 1
+                if f.gated_run[j] == GATE_REPORT:
+                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; filter "
+                                "restarted" % (self.ids[k], GATE_REPORT))
+                    restart = True
+        self.kf_state = 1 if f.running else 0
+        if restart and fix.ok:
+            last = 0
+            for k in range(n):
+                if self.reasons[k] is None:
+                    last = k
+            sd = 3.0 * fix.gdop if fix.gdop > 1.0 else 3.0
+            f.start(self.t_rng[last], fix.x, fix.y, fix.z, sd * sd, 1.0e6)
+            self.kf_state = 2
 
     def _track(self, fix, n):
         if self.scanning:

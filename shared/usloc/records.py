@@ -195,6 +195,35 @@ class Encoder:
             p = _put_fixed(b, p + 1, values[k], _SCALE) if r is None else _put_bytes(b, p + 1, r)
         return _finish_sentence(b, p)
 
+    def kf_sentence(self, t_ms, seq, state, epoch_us, x, P, used, gated):
+        """$USKF sentence: the range filter (usloc.fuse) after the fix seq: state (0 not running,
+        1 running, 2 started at this fix), the instant epoch_us its state refers to, x (x, y, z
+        mm, vx, vy, vz mm/s), the standard deviations of x, y, z from P (6 x 6, row-major), the
+        x-y correlation, and this fix's ranges used and gated out."""
+        b = self.text
+        p = _put_bytes(b, 0, b"$USKF,")
+        p = _put_uint(b, p, t_ms)
+        b[p] = 44
+        p = _put_uint(b, p + 1, seq & 0xFFFF)
+        b[p] = 44
+        b[p + 1] = 48 + state
+        b[p + 2] = 44
+        p = _put_uint(b, p + 3, epoch_us)
+        for i in range(6):
+            b[p] = 44
+            p = _put_fixed(b, p + 1, x[i] if state else 0.0, 1000)
+        for i in range(3):
+            b[p] = 44
+            p = _put_fixed(b, p + 1, P[i * 7] ** 0.5 if state else 0.0, 1000)
+        b[p] = 44
+        d = (P[0] * P[7]) ** 0.5
+        p = _put_fixed(b, p + 1, P[1] / d if state and d > 0.0 else 0.0, 10000)
+        b[p] = 44
+        p = _put_uint(b, p + 1, used)
+        b[p] = 44
+        p = _put_uint(b, p + 1, gated)
+        return _finish_sentence(b, p)
+
     def notice(self, t_ms, level, message):
         """$USTXT sentence: level b"INFO"/b"WARN"/b"ERROR" and a message (str or bytes); '$', '*'
         and control characters become '?'. Start-up and track events only, so it may allocate."""

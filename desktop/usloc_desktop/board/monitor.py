@@ -13,7 +13,8 @@ import time
 from . import stream
 
 CSV_FIELDS = ("rx_time", "type", "t_ms", "seq", "valid", "reason", "settled", "x_mm", "y_mm",
-              "z_mm", "residual_mm", "beacons", "level", "message")
+              "z_mm", "residual_mm", "beacons", "level", "message", "state", "epoch_us",
+              "vx_mm_s", "vy_mm_s", "vz_mm_s", "sx_mm", "sy_mm", "sz_mm", "rxy", "used", "gated")
 
 
 class Log:
@@ -58,21 +59,27 @@ class Plot:
         self.ax.plot(xs, ys, "k^", label="beacons")
         for b in site.beacons:
             self.ax.annotate(str(b.id), (b.x_mm, b.y_mm))
-        (self.line,) = self.ax.plot([], [], "b.-", lw=0.5, ms=2, label="tag")
+        (self.line,) = self.ax.plot([], [], "b.", ms=2, label="least squares")
+        (self.kline,) = self.ax.plot([], [], "r-", lw=0.8, label="filter")
         self.ax.set_aspect("equal")
         self.ax.set_xlabel("x mm")
         self.ax.set_ylabel("y mm")
         self.ax.legend(loc="upper right")
         self.trail = trail
         self.xs, self.ys = [], []
+        self.kx, self.ky = [], []
         self._shown = 0.0
 
     def add(self, rec):
         if rec["type"] == "fix" and rec["valid"]:
             self.xs = (self.xs + [rec["x_mm"]])[-self.trail:]
             self.ys = (self.ys + [rec["y_mm"]])[-self.trail:]
+        if rec["type"] == "filtered" and rec["running"]:
+            self.kx = (self.kx + [rec["x_mm"]])[-self.trail:]
+            self.ky = (self.ky + [rec["y_mm"]])[-self.trail:]
         if time.monotonic() - self._shown > 0.2:
             self.line.set_data(self.xs, self.ys)
+            self.kline.set_data(self.kx, self.ky)
             self.ax.relim()
             self.ax.autoscale_view()
             self.plt.pause(0.001)

@@ -36,6 +36,22 @@ def _parse_fix(fields):
             "residual_mm": float(fields[8]), "beacons": beacons}
 
 
+KF_FIELDS = ("x_mm", "y_mm", "z_mm", "vx_mm_s", "vy_mm_s", "vz_mm_s", "sx_mm", "sy_mm", "sz_mm",
+             "rxy")
+
+
+def _parse_filtered(fields):
+    """Fields of a $USKF sentence (the tag's range filter) -> dict; ValueError if malformed."""
+    if len(fields) != 16 or fields[2] not in ("0", "1", "2"):
+        raise ValueError("fields")
+    rec = {"type": "filtered", "t_ms": int(fields[0]), "seq": int(fields[1]),
+           "state": int(fields[2]), "running": fields[2] != "0", "epoch_us": int(fields[3]),
+           "used": int(fields[14]), "gated": int(fields[15])}
+    for k, name in enumerate(KF_FIELDS):
+        rec[name] = float(fields[4 + k])
+    return rec
+
+
 def decode_sentence(line):
     """One sentence (bytes, with or without CR LF) -> dict; ValueError("checksum"|"format")."""
     line = bytes(line).rstrip(b"\r\n")
@@ -55,6 +71,8 @@ def decode_sentence(line):
     try:
         if talker == "USLOC":
             return _parse_fix(rest.split(","))
+        if talker == "USKF":
+            return _parse_filtered(rest.split(","))
         if talker == "USTXT":
             t, level, message = rest.split(",", 2)
             return {"type": "notice", "t_ms": int(t), "level": level, "message": message}

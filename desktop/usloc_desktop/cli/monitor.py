@@ -76,6 +76,8 @@ def _shower(plot, quiet):
             plot.add(rec)
         if rec["type"] == "fix" and not quiet:
             print(fix_line(rec), flush=True)
+        if rec["type"] == "filtered" and rec["running"] and not quiet:
+            print(filtered_line(rec), flush=True)
         if rec["type"] == "notice":
             print("tag %s: %s" % (rec["level"], rec["message"]), file=sys.stderr)
 
@@ -90,6 +92,15 @@ def fix_line(rec):
     state = ("ok" if rec["settled"] else "ok, settling") if rec["valid"] else rec["reason"]
     return "fix %5d  t %9.3f s  x %8.1f  y %8.1f  z %8.1f mm  %-15s ranges %s" % (
         rec["seq"], rec["t_ms"] / 1e3, rec["x_mm"], rec["y_mm"], rec["z_mm"], state, ranges)
+
+
+def filtered_line(rec):
+    """The tag's range filter after a fix ($USKF): its epoch, position with sigmas, velocity."""
+    return ("  kf %5d  at %9.4f s  x %8.1f  y %8.1f  z %8.1f mm  +-%.1f %.1f %.1f  "
+            "v %6.0f %6.0f mm/s  used %d gated %d" % (
+                rec["seq"], rec["epoch_us"] / 1e6, rec["x_mm"], rec["y_mm"], rec["z_mm"],
+                rec["sx_mm"], rec["sy_mm"], rec["sz_mm"], rec["vx_mm_s"], rec["vy_mm_s"],
+                rec["used"], rec["gated"]))
 
 
 def _virtual_board(site, seed, stack):

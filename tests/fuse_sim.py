@@ -1,0 +1,107 @@
+"""Simulated range streams for usloc.fuse, and an independent numpy reference of the same filter
+(matrix form, Joseph covariance update): the tests compare usloc.fuse with it."""
+import math
+
+import numpy as np
+
+PAPER = [(0.0, 0.0, 0.0), (1800.0, 0.0, 0.0), (900.0, 1500.0, 0.0)]
+SLOT_US = 13744  # one beacon's capture slot (t0 + 2700 x 4 us)
+
+
+def q_block(q, dt):
+    return q * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+
+
+def process_q(q_xy, q_z, dt):
+    """6 x 6 Q of white acceleration, state (x, y, z, vx, vy, vz)."""
+    out = np.zeros((6, 6))
+    for i, q in enumerate((q_xy, q_xy, q_z)):
+        b = q_block(q, dt)
+        for a, ia in enumerate((i, 3 + i)):
+            for c, ic in enumerate((i, 3 + i)):
+                out[ia, ic] = b[a, c]
+    return out
+
+
+class Reference:
+    """The filter as matrices: x- = F x, P- = F P F^T + Q; H = [u^T, 0]; gate y^2 > g S;
+    K = P- H^T / S, P = (I - K H) P- (I - K H)^T + K R K^T."""
+
+    def __init__(self, q_xy, q_z, gate_chi2):
+        self.q = (q_xy, q_z)
+        self.gate = gate_chi2
+        self.x = np.zeros(6)
+        self.P = np.zeros((6, 6))
+        self.t_us = 0
+
+    def start(self, t_us, xyz, pos_var, vel_var):
+        self.x = np.array(list(xyz) + [0.0, 0.0, 0.0])
+        self.P = np.diag([pos_var] * 3 + [vel_var] * 3)
+        self.t_us = t_us
+
+    def update(self, t_us, b, d, var):
+        dt = ((t_us - self.t_us) & 0x3FFFFFFF) * 1e-6
+        self.t_us = t_us
+        F = np.eye(6)
+        F[0:3, 3:6] = dt * np.eye(3)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + process_q(*self.q, dt)
+        diff = self.x[:3] - np.asarray(b)
+        r = np.linalg.norm(diff)
+        H = np.concatenate([diff / r, np.zeros(3)])[None, :]
+        S = float((H @ self.P @ H.T)[0, 0]) + var
+        y = d - r
+        if y * y / S > self.gate:
+            return False
+        K = self.P @ H.T / S
+        self.x = self.x + K[:, 0] * y
+        A = np.eye(6) - K @ H
+        self.P = A @ self.P @ A.T + var * (K @ K.T)
+        return True
+
+
+def random_walk(rng, n, q_xy, q_z, start=(900.0, 500.0, 2720.0), v0=(0.0, 0.0, 0.0),
+                slot_us=SLOT_US):
+    """n states of the filter's own model (white acceleration, exactly discretised), one per
+    range slot: (t_us, state) rows."""
+    x = np.array(list(start) + list(v0), float)
+    dt = slot_us * 1e-6
+    F = np.eye(6)
+    F[0:3, 3:6] = dt * np.eye(3)
+    L = np.linalg.cholesky(process_q(q_xy, q_z, dt) + 1e-12 * np.eye(6))
+    out = []
+    for k in range(n):
+        out.append(((k + 1) * slot_us, x.copy()))
+        x = F @ x + L @ rng.standard_normal(6)
+    return out
+
+
+def ranges(rng, states, sigma_mm, beacons=PAPER):
+    """One range a slot, the beacons in turn: (slot j, t_us, beacon xyz, range mm) rows."""
+    rows = []
+    for k, (t, s) in enumerate(states):
+        j = k % len(beacons)
+        d = math.dist(s[:3], beacons[j]) + rng.normal(0.0, sigma_mm)
+        rows.append((j, t, beacons[j], d))
+    return rows
+
+
+def circle(n, speed_mm_s, radius_mm=400.0, centre=(900.0, 500.0), z=2720.0, slot_us=SLOT_US):
+    """n states on a circle driven at speed (its centripetal acceleration v^2 / r), one per
+    range slot: (t_us, state) rows."""
+    w = speed_mm_s / radius_mm
+    out = []
+    for k in range(n):
+        t = (k + 1) * slot_us
+        a = w * t * 1e-6
+        out.append((t, np.array([centre[0] + radius_mm * math.cos(a),
+                                 centre[1] + radius_mm * math.sin(a), z,
+                                 -speed_mm_s * math.sin(a), speed_mm_s * math.cos(a), 0.0])))
+    return out
+
+
+def line(n, speed_mm_s, start=(-300.0, 500.0), z=2720.0, slot_us=SLOT_US):
+    """n states on a straight line along x at a constant speed."""
+    return [((k + 1) * slot_us, np.array([start[0] + speed_mm_s * (k + 1) * slot_us * 1e-6,
+                                          start[1], z, speed_mm_s, 0.0, 0.0]))
+            for k in range(n)]

@@ -1,0 +1,150 @@
+"""`usloc drive` and its paths: the tag app on a virtual board driven through the twin, its
+$USLOC and $USKF records equal to the same tag code on CPython fed the same frames; the built-in
+paths' speeds and accelerations; bad trajectory files are one line and exit 2."""
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from usloc import coverage, radio, records, site as sitemod
+from usloc_desktop import cli
+from usloc_desktop.board import drive, stream
+
+
+def run_cli(capsys, *argv):
+    rc = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.mark.parametrize("text, message", [
+    ("t_s,x_mm\n0,900\n1,900\n", "header must be t_s,x_mm,y_mm, got t_s,x_mm"),
+    ("t_s,x_mm,y_mm\n0,900,500\n1,900\n", "line 3: expected 3 numbers t_s,x_mm,y_mm"),
+    ("t_s,x_mm,y_mm\n0,900,500\n1,910,500\n1,920,500\n", "line 4: time 1 s is not after 1 s"),
+    ("t_s,x_mm,y_mm\n0,900,500\n1,9000,500\n", "line 3: (9000, 500) mm is outside"),
+    ("t_s,x_mm,y_mm\n0,900,nan\n1,900,500\n", "line 2: expected 3 numbers"),
+    ("t_s,x_mm,y_mm\n0,900,500\n", "a header line and at least 2 rows"),
+])
+def test_bad_trajectory_files_are_one_line_and_exit_2(capsys, tmp_path, text, message):
+    path = tmp_path / "t.csv"
+    path.write_text(text)
+    rc, out, err = run_cli(capsys, "drive", "--trajectory", str(path))
+    assert (rc, out) == (2, "") and err.count("\n") == 1, err
+    assert err.startswith("usloc drive: error: %s: " % path) and message in err, err
+
+
+def test_a_trajectory_file_is_linear_between_rows_and_lasts_the_file(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("t_s,x_mm,y_mm\n0.5,800,400\n1.5,1000,600\n\n3.5,1000,400\n")
+    p = drive.load_csv(str(path), sitemod.preset("paper"))
+    assert p.duration_s == 3.0
+    assert p.position(0) == (800.0, 400.0, 2720.0)
+    assert p.position(0.5e6) == pytest.approx((900.0, 500.0, 2720.0))
+    assert p.position(2.0e6) == pytest.approx((1000.0, 500.0, 2720.0))
+    assert p.position(9e6) == (1000.0, 400.0, 2720.0)  # held after the end
+
+
+def test_the_cli_names_the_built_in_paths():
+    from usloc_desktop.cli import drive as cli_drive
+
+    assert cli_drive.PATHS == drive.PATHS
+
+
+def _motion(p, seconds=12.0, dt=0.002):
+    t = np.arange(0, seconds, dt)
+    xy = np.array([p.position(s * 1e6)[:2] for s in t])
+    v = np.diff(xy, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    return xy, np.hypot(*v.T), np.hypot(*a.T)
+
+
+def test_builtin_paths_keep_their_speeds_accelerations_and_the_coverage():
+    s = sitemod.preset("paper")
+    for name in drive.PATHS:
+        xy, v, a = _motion(drive.builtin(name, s, 1000.0, 12.0))
+        assert min(len(coverage.covering(s, (x, y, 2720.0))) for x, y in xy) == 3, name
+        if name in ("circle", "square"):
+            assert np.allclose(v, 1000.0, rtol=0.01), (name, v.min(), v.max())
+    # stop-and-go and line: ramps at 2 m/s^2 (the sampled path's own differences: 2 ms steps)
+    for name in ("stop-and-go", "line"):
+        xy, v, a = _motion(drive.builtin(name, s, 2000.0, 12.0))
+        assert a.max() <= 2000.0 * 1.01 and v.min() < 1.0, (name, a.max())
+    # the square's turns: 2 m/s^2 sideways around each arc (velocity differences 20 ms apart)
+    xy, _, _ = _motion(drive.builtin("square", s, 1000.0, 12.0))
+    vel = np.diff(xy, axis=0) / 0.002
+    a = np.hypot(*(vel[10:] - vel[:-10]).T) / 0.02
+    assert 1800 < np.median(a[a > 500]) < 2200 and a.max() < 2600  # chords: +-25 % locally
+    p = drive.builtin("ellipse", s, 0.0, 5.0)
+    assert p.position(0) == p.position(4e6)  # standing still
+
+
+class _Replay:
+    """The virtual hardware face fed the frames a world server served, in order (the clock as
+    hw_virtual's)."""
+
+    def __init__(self, served, period):
+        self.served = served
+        self.period = period
+        self.t_us = 0
+        self.i = 0
+        self.buf = None
+
+    def now_us(self):
+        return self.t_us
+
+    def start(self, pkt, buf):
+        t, _pkt, emitter, _xyz, frame = self.served[self.i]
+        assert t == self.t_us and radio.decode(bytes(pkt))[1] == radio.decode(_pkt)[1]
+        buf[:] = frame
+        self.i += 1
+        self.buf = buf
+
+    def wait(self):
+        self.t_us = (self.t_us + self.period) & 0x3FFFFFFF
+        return self.buf
+
+
+class _Out:
+    def __init__(self):
+        self.data = bytearray()
+
+    def write(self, b):
+        self.data += bytes(b)
+
+
+def test_the_board_drives_as_cpython_and_the_filter_beats_the_fixes(tmp_path, monkeypatch):
+    # 4 s on the demo's ellipse at 0.5 m/s through the twin: every $USLOC and $USKF record of the
+    # MicroPython board equals device/tag.py on CPython fed the same frames, and the filter's
+    # xy error (rms, from the first settled fix on) is under the least-squares fixes'
+    from usloc import _mp
+    from usloc_desktop.cli.monitor import calibrated_site
+    from usloc_desktop.twin.world import World
+
+    site = sitemod.preset("paper")
+    cal = str(tmp_path / "site.json")
+    calibrated_site(site, 8, cal)
+    path = drive.builtin("ellipse", site, 500.0, 4.0)
+    fix, kf, served = drive.drive(site, cal, path, seed=7)
+    assert len(fix) == len(kf) == int(4.0 / 0.04123)
+    monkeypatch.setitem(sys.modules, "micropython", _mp.micropython)
+    monkeypatch.syspath_prepend(ROOT + "/device")
+    import tag
+
+    csite = sitemod.load(cal)
+    out = _Out()
+    t = tag.Tag(csite, _Replay(served, sitemod.period_us(csite.capture)), out,
+                dict(tag.DEFAULTS, range_epoch="trigger"), records.Encoder())
+    for _ in fix:
+        t.fix()
+    recs = stream.StreamParser().feed(out.data)
+    assert [r for r in recs if r["type"] == "fix"] == [dict(r, rx_time=None) and
+                                                       {k: v for k, v in r.items()
+                                                        if k != "rx_time"} for r in fix]
+    assert [r for r in recs if r["type"] == "filtered"] == \
+        [{k: v for k, v in kf[r["seq"]].items() if k != "rx_time"} for r in fix]
+    fig = drive.evaluate(World(site, seed=7), path, fix, kf, served)
+    assert fig["fixes"] == len(fix) and 23.0 < fig["fix_hz"] < 25.0
+    assert fig["xy_rms_mm"] < fig["lsq_xy_rms_mm"], fig
+    assert math.isfinite(fig["pkf_xy_rms_mm"])

@@ -1,0 +1,247 @@
+"""usloc.fuse, the range EKF: equal to an independent numpy reference (tests/fuse_sim.py) on
+CPython, bit for bit the same on the MicroPython unix port, heap-neutral there, float32-safe,
+consistent (NEES in its chi-square band over long runs) and gating echoes and period slips."""
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from conftest import run_micropython
+from fuse_sim import Reference, circle, line, random_walk, ranges
+from usloc import fuse
+
+Q_XY, Q_Z = 2.5e5, 1.0e3
+SIGMA = 1.0  # mm, the range noise of the runs (a settled usloc range: 0.6-1.2 mm)
+
+
+def chi2_band(k, conf):
+    """Two-sided conf band of chi-square with k degrees of freedom (Wilson-Hilferty: within
+    0.1 % for k >= 100)."""
+    z = {0.95: 1.959964}[conf]
+    c = 2.0 / (9 * k)
+    return k * (1 - c - z * c ** 0.5) ** 3, k * (1 - c + z * c ** 0.5) ** 3
+
+
+def run(rows, f, start, pos_var=100.0, vel_var=1.0e4):
+    f.start(0, *start, pos_var, vel_var)
+    out = []
+    for j, t, b, d in rows:
+        out.append(f.update(j, t, *b, d, SIGMA ** 2))
+    return out
+
+
+def stream(seed, n, q_xy=Q_XY, q_z=Q_Z):
+    rng = np.random.default_rng(seed)
+    states = random_walk(rng, n, q_xy, q_z)
+    return states, ranges(rng, states, SIGMA)
+
+
+def test_equals_the_numpy_reference():
+    states, rows = stream(1, 600)
+    rows[100] = rows[100][:3] + (rows[100][3] + 60.0,)  # an echo: both must gate it
+    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    ref = Reference(Q_XY, Q_Z, fuse.GATE_CHI2)
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
+    ref.start(0, (900.0, 500.0, 2720.0), 100.0, 1.0e4)
+    worst_x = worst_p = 0.0
+    for k, (j, t, b, d) in enumerate(rows):
+        a = f.update(j, t, *b, d, SIGMA ** 2)
+        assert a == ref.update(t, b, d, SIGMA ** 2), k
+        worst_x = max(worst_x, float(np.max(np.abs(np.array(f.x) - ref.x))))
+        P = np.array(f.P).reshape(6, 6)
+        worst_p = max(worst_p, float(np.max(np.abs(P - ref.P) / np.sqrt(np.outer(
+            np.diag(ref.P), np.diag(ref.P))))))
+    assert worst_x < 1e-9 and worst_p < 1e-9, (worst_x, worst_p)
+    assert f.gated == 1 and f.accepted == 599
+
+
+def test_float32_storage_stays_with_the_double_filter():
+    # the board's arrays are float32 (every stored number rounds to 24 bits): over 20 s of
+    # ranges the state stays within 2 % of its own standard deviation of the double filter's,
+    # P symmetric positive definite within 1 % on the diagonal
+    states, rows = stream(2, 1500)
+    f32 = fuse.Filter(3, Q_XY, Q_Z, typecode="f")
+    f64 = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    assert run(rows, f32, (900.0, 500.0, 2720.0)) == run(rows, f64, (900.0, 500.0, 2720.0))
+    P32 = np.array(f32.P).reshape(6, 6)
+    P64 = np.array(f64.P).reshape(6, 6)
+    dx = np.abs(np.array(f32.x) - np.array(f64.x)) / np.sqrt(np.diag(P64))
+    assert dx.max() < 0.02, dx
+    assert np.all(np.linalg.eigvalsh(P32) > 0)
+    assert np.max(np.abs(np.diag(P32) / np.diag(P64) - 1)) < 0.01
+
+
+def test_nees_within_its_chi_square_band():
+    # 40 runs of 8 s of the filter's own model (white acceleration, 1 mm range noise): the
+    # mean over runs of the normalised estimation error squared (6 states) at each instant lies
+    # in its two-sided 95 % band of chi2(6 M) / M for >= 90 % of the instants after the first
+    # second (a consistent filter: 95 %), and the grand mean within 5 % of 6
+    m, n = 40, 600
+    nees = np.zeros((m, n))
+    for r in range(m):
+        rng = np.random.default_rng(100 + r)
+        p0, v0 = 100.0, 1.0e4
+        truth0 = (900.0 + rng.normal(0, 10.0), 500.0 + rng.normal(0, 10.0),
+                  2720.0 + rng.normal(0, 10.0))
+        vel0 = tuple(rng.normal(0, 100.0, 3))
+        states = random_walk(rng, n, Q_XY, Q_Z, truth0, vel0)
+        rows = ranges(rng, states, SIGMA)
+        f = fuse.Filter(3, Q_XY, Q_Z, gate_chi2=1e30, typecode="d")
+        f.start(0, 900.0, 500.0, 2720.0, p0, v0)
+        for k, (j, t, b, d) in enumerate(rows):
+            f.update(j, t, *b, d, SIGMA ** 2)
+            e = np.array(f.x) - states[k][1]
+            nees[r, k] = e @ np.linalg.solve(np.array(f.P).reshape(6, 6), e)
+    lo, hi = chi2_band(6 * m, 0.95)
+    mean = nees[:, 73:].mean(axis=0)
+    inside = np.mean((mean >= lo / m) & (mean <= hi / m))
+    assert inside >= 0.90, (inside, mean.min(), mean.max())
+    assert abs(nees[:, 73:].mean() / 6 - 1) < 0.05, nees[:, 73:].mean()
+
+
+@pytest.mark.parametrize("path, q_xy, slips", [("line", 4.0e4, True), ("circle", Q_XY, False)])
+def test_gate_throws_out_echoes_and_period_slips_only(path, q_xy, slips):
+    # 1 mm range noise; every 25th range an echo (+30 to +200 mm) or one 40 kHz period
+    # (+-8.6 mm) off: all of those gated, none of the good ones, and the xy error (rms) within
+    # 10 % of the same filter's on the clean ranges. A period slip is gated only while the
+    # predicted range is steadier than ~2 mm: on a straight line at 0.3 m/s with
+    # q = 4e4 mm^2/s^3, yes;
+    # on a 0.4 m circle at 1 m/s (2.5 m/s^2) with q = 2.5e5 the prediction's sigma is ~2.5 mm
+    # over a beacon's 41 ms and 8.6 mm is within 3.5 sigma of it: there only echoes are tested
+    rng = np.random.default_rng(7)
+    states = line(600, 300.0) if path == "line" else circle(2000, 1000.0)
+    clean = ranges(rng, states, SIGMA)
+    rows = list(clean)
+    bad = set(range(50, len(rows), 25))
+    for k in bad:
+        off = rng.choice([8.6, -8.6, 30.0, 200.0, rng.uniform(30, 200)] if slips else
+                         [30.0, 200.0, rng.uniform(30, 200)])
+        rows[k] = rows[k][:3] + (rows[k][3] + off,)
+    f = fuse.Filter(3, q_xy, Q_Z, typecode="d")
+    g = fuse.Filter(3, q_xy, Q_Z, typecode="d")
+    f.start(0, *states[0][1][:3], 100.0, 1.0e6)
+    g.start(0, *states[0][1][:3], 100.0, 1.0e6)
+    ef = []
+    eg = []
+    for k in range(len(rows)):
+        j, t, b, d = rows[k]
+        assert f.update(j, t, *b, d, SIGMA ** 2) == (k not in bad), (k, f.last[0], f.last[1])
+        assert g.update(j, t, *b, clean[k][3], SIGMA ** 2)
+        ef.append(math.dist(f.x[:2], states[k][1][:2]))
+        eg.append(math.dist(g.x[:2], states[k][1][:2]))
+    rf = float(np.sqrt(np.mean(np.square(ef))))
+    rg = float(np.sqrt(np.mean(np.square(eg))))
+    assert rf <= 1.1 * rg and f.gated == len(bad) and g.gated == 0, (rf, rg)
+
+
+def test_repeated_gating_is_counted_per_slot():
+    # beacon 2 (slot 1) gives only an echo (+80 mm) from range 150 on, the robot on a circle at
+    # 0.5 m/s: its run grows one a cycle, the others stay at 0, the filter follows on the other
+    # two beacons for a while (within 12 mm after 3), but the direction they leave unobserved
+    # grows uncertain until an echo passes (here the 7th, 0.3 s): so the tag reports a beacon
+    # gated 3 times in a row and starts the filter again (device/tag.py)
+    rng = np.random.default_rng(3)
+    states = circle(300, 500.0)
+    rows = ranges(rng, states, SIGMA)
+    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    f.start(0, *states[0][1][:3], 100.0, 1.0e6)
+    runs = []
+    for k, (j, t, b, d) in enumerate(rows[:158]):
+        f.update(j, t, *b, d + (80.0 if (j == 1 and k >= 150) else 0.0), SIGMA ** 2)
+        runs.append(tuple(f.gated_run))
+    assert runs[149] == (0, 0, 0) and runs[157] == (0, 3, 0)
+    assert all(r[1] == (k - 148) // 3 for k, r in enumerate(runs) if k >= 150)
+    assert all(r[0] == r[2] == 0 for r in runs)
+    assert math.dist(f.x[:3], states[157][1][:3]) < 12.0
+
+
+def test_predicted_range_is_the_state_moved_on():
+    f = fuse.Filter(3, typecode="d")
+    f.start(1000, 100.0, 200.0, 2720.0, 1.0, 1.0)
+    f.x[3] = 1000.0  # 1 m/s along x
+    d = f.range_at(1000 + 20000, 0.0, 0.0, 0.0)
+    assert d == pytest.approx(math.dist((120.0, 200.0, 2720.0), (0, 0, 0)), abs=1e-9)
+    assert list(f.x[:3]) == [100.0, 200.0, 2720.0]  # unchanged
+    # the clock wraps at 2^30 us: 20 ms across the wrap is 20 ms
+    f.start(0x3FFFFFFF - 9999, 100.0, 200.0, 2720.0, 1.0, 1.0)
+    assert f.dt_s(10000) == pytest.approx(0.02)
+
+
+MP_RUN = r"""
+import gc, struct
+from usloc import fuse
+rows = []
+with open(%r) as fh:
+    for line in fh:
+        v = line.split()
+        rows.append((int(v[0]), int(v[1]), float(v[2]), float(v[3]), float(v[4]), float(v[5])))
+f = fuse.Filter(3, %r, %r, typecode="d")
+
+def go(f, rows):
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
+    acc = 0
+    for k in range(len(rows)):
+        j, t, bx, by, bz, d = rows[k]
+        if f.update(j, t, bx, by, bz, d, 1.0):
+            acc += 1
+    return acc
+
+acc = go(f, rows)
+print(acc, struct.pack("<6d", *f.x).hex(), struct.pack("<36d", *f.P).hex())
+
+def heap(f, rows):  # in a function: a module-level loop would grow the globals dict
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
+    gc.collect()
+    a = gc.mem_alloc()
+    gc.disable()
+    for k in range(len(rows)):  # no iterator object: a left-over one would show as net heap
+        j, t, bx, by, bz, d = rows[k]
+        f.update(j, t, bx, by, bz, d, 1.0)
+    b = gc.mem_alloc()
+    gc.enable()
+    gc.collect()
+    return b - a, gc.mem_alloc() - a
+
+heap(f, rows)
+gross, net = heap(f, rows)
+print(gross // len(rows), net)
+"""
+
+
+def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path):
+    states, rows = stream(4, 400)
+    rows[200] = rows[200][:3] + (rows[200][3] + 8.6,)  # a period slip, gated on both
+    path = tmp_path / "ranges.txt"
+    path.write_text("".join("%d %d %r %r %r %r\n" % (j, t, *b, d) for j, t, b, d in rows))
+    out = run_micropython(MP_RUN % (str(path), Q_XY, Q_Z)).split("\n")
+    acc, xh, ph = out[0].split()
+    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    want = sum(run(rows, f, (900.0, 500.0, 2720.0)))
+    assert int(acc) == want and want >= 395
+    assert xh == struct.pack("<6d", *f.x).hex() and ph == struct.pack("<36d", *f.P).hex()
+    gross, net = (int(v) for v in out[1].split())
+    # net: nothing an update makes outlives it; gross: the boxed float temporaries (a 32 B GC
+    # block each on the 64-bit unix port, 16 B on the STM32), reported here
+    assert net == 0, (gross, net)
+    assert gross <= 12000, gross
+    print("fuse update on the MicroPython unix port: %d B allocated gross, %d net" % (gross, net))
+
+
+def test_predicted_range_variance_is_the_reference_prediction():
+    # range_at's variance: h (F P F^T + Q) h^T of the reference's prediction, without moving
+    states, rows = stream(5, 100)
+    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    run(rows, f, (900.0, 500.0, 2720.0))
+    ref = Reference(Q_XY, Q_Z, 1e30)
+    ref.start(f.t_us, tuple(f.x[:3]), 1.0, 1.0)
+    ref.x = np.array(f.x)
+    ref.P = np.array(f.P).reshape(6, 6)
+    t = f.t_us + 30000
+    d = f.range_at(t, 1800.0, 0.0, 0.0)
+    ref.gate = -1.0  # gate everything: the reference only predicts
+    ref.update(t, (1800.0, 0.0, 0.0), 0.0, 0.0)
+    diff = ref.x[:3] - np.array([1800.0, 0.0, 0.0])
+    u = diff / np.linalg.norm(diff)
+    assert d == pytest.approx(np.linalg.norm(diff), abs=1e-9) and f.pred[0] == d
+    assert f.pred[1] == pytest.approx(float(u @ ref.P[:3, :3] @ u), rel=1e-9)
