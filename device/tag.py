@@ -25,8 +25,9 @@ KEEP_FRACTION = 0.8  # keep the current beacons while their geometry is this goo
 MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks arithmetic
 RANGE_VAR_MM2 = 1.0  # a settled range's variance for the filter (usloc.fuse)
 UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
-PICK_VAR_MM2 = 2.0  # the filter picks the carrier period while its predicted range is this sure
-GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, the filter started again
+PICK_VAR_MM2 = 2.0  # the filter's predicted range is given to the tracks while this sure
+GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, its track and the filter
+#                  started again (a track that ran a period off under acceleration re-acquires)
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
             "address": 99, "realtime": False, "fixes": -1, "range_epoch": "arrival",
@@ -171,6 +172,7 @@ class Tag:
         self.kf_state = 0  # $USKF: 0 not running, 1 running, 2 (re)started at this fix
         self.kf_used = 0
         self.kf_gated = 0
+        self.pred_var_q16 = 0  # the variance of _predicted_q8's arrival, (samples x 256)^2
 
     # -- output ---------------------------------------------------------------------------
     def notice(self, level, message):
@@ -283,7 +285,7 @@ class Tag:
 
     def _predicted_q8(self, k):
         """The filter's arrival (samples x 256) for range k if its range is sure enough, else -1
-        (the beacon's track picks the period on its own)."""
+        (the beacon's track predicts on its own); its variance in self.pred_var_q16."""
         f = self.flt
         if not f.running:
             return -1
@@ -294,6 +296,9 @@ class Tag:
         if f.pred[1] > PICK_VAR_MM2:
             return -1
         i = self._index(k, d)
+        # mm^2 -> (samples x 256)^2: the index moves (index(d + 1) - index(d)) a mm
+        g = (self._index(k, d + 1.0) - i) * 256.0
+        self.pred_var_q16 = int(f.pred[1] * g * g + 0.5)
         return int(i * 256 + 0.5) if i > 0 else -1
 
     def _index(self, k, d):
@@ -307,7 +312,8 @@ class Tag:
         if frame is None:
             self.reasons[k] = b"no_frame"
             return
-        r = self.tracks.detect(self.ids[k], frame, self._predicted_q8(k))
+        pq = self._predicted_q8(k)
+        r = self.tracks.detect(self.ids[k], frame, pq, self.pred_var_q16)
         self.sure[k] = self.tracks.settled
         if r.code == dsp.ARRIVAL_OK:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
@@ -360,9 +366,11 @@ class Tag:
             else:
                 self.kf_gated += 1
                 if f.gated_run[j] == GATE_REPORT:
-                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; filter "
-                                "restarted" % (self.ids[k], GATE_REPORT))
+                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; its track "
+                                "and the filter restarted" % (self.ids[k], GATE_REPORT))
                     restart = True
+                    if self.tracks.tracks[j] is not None:
+                        self.tracks.tracks[j].reset()
         self.kf_state = 1 if f.running else 0
         if restart and fix.ok:
             last = 0

@@ -100,12 +100,13 @@ class Track:
         self.amb_q8 = amb - move
         return k + move
 
-    def step(self, ok, fine_q8, coarse_q8, pred_q8=-1):
+    def step(self, ok, fine_q8, coarse_q8, pred_q8=-1, pred_var_q16=0):
         """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
         the phase onset modulo one period (fine_q8) and the coarse estimate. Returns the arrival
         (samples x 256) with the period this track picks, or -1 for a failed one. pred_q8 >= 0:
-        the arrival predicted from outside (usloc.fuse: all beacons and the motion); a locked
-        track then takes the period nearest it instead of its own prediction."""
+        the arrival predicted from outside (usloc.fuse: all beacons and the motion) with its
+        variance pred_var_q16 ((samples x 256)^2); a locked track then weighs that prediction,
+        not its own, against the frame's coarse estimate."""
         per = self.period_q8
         c = coarse_q8 + self.offset_q8  # the coarse estimate of the phase onset
         if not ok:
@@ -126,7 +127,7 @@ class Track:
             self._judge()
             return idx
         pred = self.pos_q8 + self.vel_q8  # prediction x- = x + v
-        idx = self._pick(fine_q8, c, pred, pred_q8)
+        idx = self._pick(fine_q8, c, pred, pred_q8, pred_var_q16)
         e = c - idx - self.amb_q8  # residual of coarse - carrier against its mean amb
         if abs(e) > 2 * per:
             # |e| > 2 P: an outlier, a jump or a lost track, a miss towards lost_after. The
@@ -177,14 +178,15 @@ class Track:
         self._judge()
         return idx
 
-    def _pick(self, fine_q8, c, pred, pred_q8):
-        # the period nearest the outside prediction pred_q8 if given (>= 0), else nearest
-        # x- + w (c - amb - x-), w = ivar / (ivar + var) (x256): the track's prediction and this
-        # frame's coarse estimate weighed by their variances; w = 0 until 2 * acquire arrivals
-        # have measured them
-        if pred_q8 >= 0:
-            return pick_q8(fine_q8, pred_q8, self.period_q8)
+    def _pick(self, fine_q8, c, pred, pred_q8, pred_var_q16):
+        # the period nearest x- + w (c - amb - x-), w = ivar / (ivar + var) (x256): the
+        # prediction and this frame's coarse estimate weighed by their variances; w = 0 until
+        # 2 * acquire arrivals have measured them. The prediction x- and its variance ivar:
+        # the outside one if given (pred_q8 >= 0), else the track's own
         iv = self.ivar_q8
+        if pred_q8 >= 0:
+            pred = pred_q8
+            iv = pred_var_q16
         w = (iv << 8) // (iv + self.var_q8 + 1) if self.count >= 2 * self.acquire else 0
         return pick_q8(fine_q8, pred + (((c - self.amb_q8 - pred) * w) >> 8), self.period_q8)
 
@@ -221,9 +223,9 @@ class Tracks:
                        for j in range(len(self.ids))]
         self.settled = False  # the last detect's arrival: ok and its period sure (Track.settled)
 
-    def detect(self, beacon_id, frame, pred_q8=-1):
+    def detect(self, beacon_id, frame, pred_q8=-1, pred_var_q16=0):
         """Detector.detect on one beacon's frame, its period chosen by that beacon's track (and
-        pred_q8, an arrival predicted from outside, if >= 0: Track.step)."""
+        pred_q8, an arrival predicted from outside with its variance, if >= 0: Track.step)."""
         t = None
         for j in range(len(self.ids)):
             if self.ids[j] == beacon_id:
@@ -233,7 +235,7 @@ class Tracks:
             self.settled = r.code == ARRIVAL_OK  # no period to be unsure of
             return r
         r = self.det.detect(frame, 0, -1, True)
-        i = t.step(r.code == ARRIVAL_OK, r.fine_q8, r.coarse_q8, pred_q8)
+        i = t.step(r.code == ARRIVAL_OK, r.fine_q8, r.coarse_q8, pred_q8, pred_var_q16)
         if i >= 0:
             r.index_q8 = i
         self.settled = i >= 0 and t.settled
