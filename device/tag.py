@@ -192,7 +192,8 @@ class Tag:
                 self.ids, self.values, self.reasons)))
             f = self.flt
             self.out.write(enc.text_view(enc.kf_sentence(
-                t_ms, self.seq, self.kf_state, f.t_us, f.x, f.P, self.kf_used, self.kf_gated)))
+                t_ms, self.seq, self.kf_state, f.t_us, f.x, f.P, f.n, self.kf_used,
+                self.kf_gated)))
         if self.mode & _MARVELMIND:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,

@@ -8,71 +8,90 @@ PAPER = [(0.0, 0.0, 0.0), (1800.0, 0.0, 0.0), (900.0, 1500.0, 0.0)]
 SLOT_US = 13744  # one beacon's capture slot (t0 + 2700 x 4 us)
 
 
-def q_block(q, dt):
-    return q * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+def q_block(q, dt, order=2):
+    """One axis' Q, the textbook tables: white acceleration (order 2), white jerk (order 3)."""
+    if order == 2:
+        return q * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+    return q * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
+                         [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
+                         [dt ** 3 / 6, dt ** 2 / 2, dt]])
 
 
-def process_q(q_xy, q_z, dt):
-    """6 x 6 Q of white acceleration, state (x, y, z, vx, vy, vz)."""
-    out = np.zeros((6, 6))
+def process_q(q_xy, q_z, dt, order=2):
+    """3 order x 3 order Q, state (x, y, z, vx, vy, vz[, ax, ay, az])."""
+    n = 3 * order
+    out = np.zeros((n, n))
     for i, q in enumerate((q_xy, q_xy, q_z)):
-        b = q_block(q, dt)
-        for a, ia in enumerate((i, 3 + i)):
-            for c, ic in enumerate((i, 3 + i)):
+        b = q_block(q, dt, order)
+        idx = [i + 3 * d for d in range(order)]
+        for a, ia in enumerate(idx):
+            for c, ic in enumerate(idx):
                 out[ia, ic] = b[a, c]
     return out
+
+
+def transition(dt, order=2):
+    n = 3 * order
+    F = np.eye(n)
+    F[0:3, 3:6] = dt * np.eye(3)
+    if order == 3:
+        F[3:6, 6:9] = dt * np.eye(3)
+        F[0:3, 6:9] = dt * dt / 2 * np.eye(3)
+    return F
 
 
 class Reference:
     """The filter as matrices: x- = F x, P- = F P F^T + Q; H = [u^T, 0]; gate y^2 > g S;
     K = P- H^T / S, P = (I - K H) P- (I - K H)^T + K R K^T."""
 
-    def __init__(self, q_xy, q_z, gate_chi2):
+    def __init__(self, q_xy, q_z, gate_chi2, order=2):
         self.q = (q_xy, q_z)
         self.gate = gate_chi2
-        self.x = np.zeros(6)
-        self.P = np.zeros((6, 6))
+        self.order = order
+        self.n = 3 * order
+        self.x = np.zeros(self.n)
+        self.P = np.zeros((self.n, self.n))
         self.t_us = 0
 
-    def start(self, t_us, xyz, pos_var, vel_var):
-        self.x = np.array(list(xyz) + [0.0, 0.0, 0.0])
-        self.P = np.diag([pos_var] * 3 + [vel_var] * 3)
+    def start(self, t_us, xyz, pos_var, vel_var, acc_var=4.0e6):
+        self.x = np.zeros(self.n)
+        self.x[:3] = xyz
+        self.P = np.diag(([pos_var] * 3 + [vel_var] * 3 + [acc_var] * 3)[:self.n])
         self.t_us = t_us
 
     def update(self, t_us, b, d, var):
         dt = ((t_us - self.t_us) & 0x3FFFFFFF) * 1e-6
         self.t_us = t_us
-        F = np.eye(6)
-        F[0:3, 3:6] = dt * np.eye(3)
+        F = transition(dt, self.order)
         self.x = F @ self.x
-        self.P = F @ self.P @ F.T + process_q(*self.q, dt)
+        self.P = F @ self.P @ F.T + process_q(*self.q, dt, self.order)
         diff = self.x[:3] - np.asarray(b)
         r = np.linalg.norm(diff)
-        H = np.concatenate([diff / r, np.zeros(3)])[None, :]
+        H = np.concatenate([diff / r, np.zeros(self.n - 3)])[None, :]
         S = float((H @ self.P @ H.T)[0, 0]) + var
         y = d - r
         if y * y / S > self.gate:
             return False
         K = self.P @ H.T / S
         self.x = self.x + K[:, 0] * y
-        A = np.eye(6) - K @ H
+        A = np.eye(self.n) - K @ H
         self.P = A @ self.P @ A.T + var * (K @ K.T)
         return True
 
 
 def random_walk(rng, n, q_xy, q_z, start=(900.0, 500.0, 2720.0), v0=(0.0, 0.0, 0.0),
-                slot_us=SLOT_US):
-    """n states of the filter's own model (white acceleration, exactly discretised), one per
-    range slot: (t_us, state) rows."""
-    x = np.array(list(start) + list(v0), float)
+                slot_us=SLOT_US, order=2, a0=(0.0, 0.0, 0.0)):
+    """n states of the filter's own model (white noise on the highest derivative, exactly
+    discretised), one per range slot: (t_us, state) rows."""
+    x = np.array((list(start) + list(v0) + list(a0))[:3 * order], float)
     dt = slot_us * 1e-6
-    F = np.eye(6)
-    F[0:3, 3:6] = dt * np.eye(3)
-    L = np.linalg.cholesky(process_q(q_xy, q_z, dt) + 1e-12 * np.eye(6))
+    F = transition(dt, order)
+    m = 3 * order
+    L = np.linalg.cholesky(process_q(q_xy, q_z, dt, order) + 1e-12 * np.eye(m))
     out = []
     for k in range(n):
         out.append(((k + 1) * slot_us, x.copy()))
-        x = F @ x + L @ rng.standard_normal(6)
+        x = F @ x + L @ rng.standard_normal(m)
     return out
 
 

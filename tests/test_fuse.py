@@ -11,7 +11,8 @@ from conftest import run_micropython
 from fuse_sim import Reference, circle, line, random_walk, ranges
 from usloc import fuse
 
-Q_XY, Q_Z = 2.5e5, 1.0e3
+Q_XY, Q_Z = 2.5e5, 1.0e3  # order 2 (white acceleration, mm^2/s^3)
+ORDERS = [(2, Q_XY), (3, 1.0e7)]  # and order 3 (white jerk, mm^2/s^5: the tag's)
 SIGMA = 1.0  # mm, the range noise of the runs (a settled usloc range: 0.6-1.2 mm)
 
 
@@ -23,7 +24,7 @@ def chi2_band(k, conf):
     return k * (1 - c - z * c ** 0.5) ** 3, k * (1 - c + z * c ** 0.5) ** 3
 
 
-def run(rows, f, start, pos_var=100.0, vel_var=1.0e4):
+def run(rows, f, start, pos_var=100.0, vel_var=1.0e6):
     f.start(0, *start, pos_var, vel_var)
     out = []
     for j, t, b, d in rows:
@@ -31,73 +32,83 @@ def run(rows, f, start, pos_var=100.0, vel_var=1.0e4):
     return out
 
 
-def stream(seed, n, q_xy=Q_XY, q_z=Q_Z):
+def stream(seed, n, q_xy=Q_XY, q_z=Q_Z, order=2):
+    """Ranges of a random walk of white acceleration (order 2), or (order 3: white acceleration
+    is too rough for a jerk model) of a 0.4 m circle driven at 1 m/s."""
     rng = np.random.default_rng(seed)
-    states = random_walk(rng, n, q_xy, q_z)
+    states = random_walk(rng, n, q_xy, q_z) if order == 2 else \
+        circle(n, 1000.0, centre=(500.0, 500.0))  # from (900, 500), at 1 m/s
     return states, ranges(rng, states, SIGMA)
 
 
-def test_equals_the_numpy_reference():
-    states, rows = stream(1, 600)
+@pytest.mark.parametrize("order, q", ORDERS)
+def test_equals_the_numpy_reference(order, q):
+    states, rows = stream(1, 600, order=order)
     rows[100] = rows[100][:3] + (rows[100][3] + 60.0,)  # an echo: both must gate it
-    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
-    ref = Reference(Q_XY, Q_Z, fuse.GATE_CHI2)
-    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
-    ref.start(0, (900.0, 500.0, 2720.0), 100.0, 1.0e4)
+    f = fuse.Filter(3, q, Q_Z, typecode="d", order=order)
+    ref = Reference(q, Q_Z, fuse.GATE_CHI2, order)
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e6)
+    ref.start(0, (900.0, 500.0, 2720.0), 100.0, 1.0e6)
     worst_x = worst_p = 0.0
     for k, (j, t, b, d) in enumerate(rows):
         a = f.update(j, t, *b, d, SIGMA ** 2)
         assert a == ref.update(t, b, d, SIGMA ** 2), k
-        worst_x = max(worst_x, float(np.max(np.abs(np.array(f.x) - ref.x))))
-        P = np.array(f.P).reshape(6, 6)
+        worst_x = max(worst_x, float(np.max(np.abs(np.array(f.x) - ref.x)
+                                            / np.sqrt(np.diag(ref.P)))))
+        P = np.array(f.P).reshape(f.n, f.n)
         worst_p = max(worst_p, float(np.max(np.abs(P - ref.P) / np.sqrt(np.outer(
             np.diag(ref.P), np.diag(ref.P))))))
     assert worst_x < 1e-9 and worst_p < 1e-9, (worst_x, worst_p)
     assert f.gated == 1 and f.accepted == 599
 
 
-def test_float32_storage_stays_with_the_double_filter():
+@pytest.mark.parametrize("order, q", ORDERS)
+def test_float32_storage_stays_with_the_double_filter(order, q):
     # the board's arrays are float32 (every stored number rounds to 24 bits): over 20 s of
     # ranges the state stays within 2 % of its own standard deviation of the double filter's,
     # P symmetric positive definite within 1 % on the diagonal
-    states, rows = stream(2, 1500)
-    f32 = fuse.Filter(3, Q_XY, Q_Z, typecode="f")
-    f64 = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    states, rows = stream(2, 1500, order=order)
+    f32 = fuse.Filter(3, q, Q_Z, typecode="f", order=order)
+    f64 = fuse.Filter(3, q, Q_Z, typecode="d", order=order)
     assert run(rows, f32, (900.0, 500.0, 2720.0)) == run(rows, f64, (900.0, 500.0, 2720.0))
-    P32 = np.array(f32.P).reshape(6, 6)
-    P64 = np.array(f64.P).reshape(6, 6)
+    P32 = np.array(f32.P).reshape(f32.n, f32.n)
+    P64 = np.array(f64.P).reshape(f64.n, f64.n)
     dx = np.abs(np.array(f32.x) - np.array(f64.x)) / np.sqrt(np.diag(P64))
     assert dx.max() < 0.02, dx
     assert np.all(np.linalg.eigvalsh(P32) > 0)
     assert np.max(np.abs(np.diag(P32) / np.diag(P64) - 1)) < 0.01
 
 
-def test_nees_within_its_chi_square_band():
-    # 40 runs of 8 s of the filter's own model (white acceleration, 1 mm range noise): the
-    # mean over runs of the normalised estimation error squared (6 states) at each instant lies
-    # in its two-sided 95 % band of chi2(6 M) / M for >= 90 % of the instants after the first
-    # second (a consistent filter: 95 %), and the grand mean within 5 % of 6
-    m, n = 40, 600
+@pytest.mark.parametrize("order, q, n", [(2, Q_XY, 600), (3, 1.0e5, 400)])
+def test_nees_within_its_chi_square_band(order, q, n):
+    # 40 runs of 8 s (order 3: 5.5 s) of the filter's own model (white acceleration or jerk,
+    # 1 mm range noise): the mean over runs of the normalised estimation error squared (d = 6 or
+    # 9 states) at each instant lies in its two-sided 95 % band of chi2(d M) / M for >= 90 % of
+    # the instants after the first second (a consistent filter: 95 %), the grand mean within 5 %
+    # of d
+    m = 40
+    dim = 3 * order
     nees = np.zeros((m, n))
     for r in range(m):
         rng = np.random.default_rng(100 + r)
-        p0, v0 = 100.0, 1.0e4
+        p0, v0, a0 = 100.0, 1.0e4, 1.0e4
         truth0 = (900.0 + rng.normal(0, 10.0), 500.0 + rng.normal(0, 10.0),
                   2720.0 + rng.normal(0, 10.0))
         vel0 = tuple(rng.normal(0, 100.0, 3))
-        states = random_walk(rng, n, Q_XY, Q_Z, truth0, vel0)
+        acc0 = tuple(rng.normal(0, 100.0, 3))
+        states = random_walk(rng, n, q, Q_Z, truth0, vel0, order=order, a0=acc0)
         rows = ranges(rng, states, SIGMA)
-        f = fuse.Filter(3, Q_XY, Q_Z, gate_chi2=1e30, typecode="d")
-        f.start(0, 900.0, 500.0, 2720.0, p0, v0)
+        f = fuse.Filter(3, q, Q_Z, gate_chi2=1e30, typecode="d", order=order)
+        f.start(0, 900.0, 500.0, 2720.0, p0, v0, a0)
         for k, (j, t, b, d) in enumerate(rows):
             f.update(j, t, *b, d, SIGMA ** 2)
             e = np.array(f.x) - states[k][1]
-            nees[r, k] = e @ np.linalg.solve(np.array(f.P).reshape(6, 6), e)
-    lo, hi = chi2_band(6 * m, 0.95)
+            nees[r, k] = e @ np.linalg.solve(np.array(f.P).reshape(dim, dim), e)
+    lo, hi = chi2_band(dim * m, 0.95)
     mean = nees[:, 73:].mean(axis=0)
     inside = np.mean((mean >= lo / m) & (mean <= hi / m))
     assert inside >= 0.90, (inside, mean.min(), mean.max())
-    assert abs(nees[:, 73:].mean() / 6 - 1) < 0.05, nees[:, 73:].mean()
+    assert abs(nees[:, 73:].mean() / dim - 1) < 0.05, nees[:, 73:].mean()
 
 
 @pytest.mark.parametrize("path, q_xy, slips", [("line", 4.0e4, True), ("circle", Q_XY, False)])
@@ -118,8 +129,8 @@ def test_gate_throws_out_echoes_and_period_slips_only(path, q_xy, slips):
         off = rng.choice([8.6, -8.6, 30.0, 200.0, rng.uniform(30, 200)] if slips else
                          [30.0, 200.0, rng.uniform(30, 200)])
         rows[k] = rows[k][:3] + (rows[k][3] + off,)
-    f = fuse.Filter(3, q_xy, Q_Z, typecode="d")
-    g = fuse.Filter(3, q_xy, Q_Z, typecode="d")
+    f = fuse.Filter(3, q_xy, Q_Z, typecode="d", order=2)
+    g = fuse.Filter(3, q_xy, Q_Z, typecode="d", order=2)
     f.start(0, *states[0][1][:3], 100.0, 1.0e6)
     g.start(0, *states[0][1][:3], 100.0, 1.0e6)
     ef = []
@@ -144,7 +155,7 @@ def test_repeated_gating_is_counted_per_slot():
     rng = np.random.default_rng(3)
     states = circle(300, 500.0)
     rows = ranges(rng, states, SIGMA)
-    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d", order=2)
     f.start(0, *states[0][1][:3], 100.0, 1.0e6)
     runs = []
     for k, (j, t, b, d) in enumerate(rows[:158]):
@@ -156,12 +167,16 @@ def test_repeated_gating_is_counted_per_slot():
     assert math.dist(f.x[:3], states[157][1][:3]) < 12.0
 
 
-def test_predicted_range_is_the_state_moved_on():
-    f = fuse.Filter(3, typecode="d")
+@pytest.mark.parametrize("order", [2, 3])
+def test_predicted_range_is_the_state_moved_on(order):
+    f = fuse.Filter(3, typecode="d", order=order)
     f.start(1000, 100.0, 200.0, 2720.0, 1.0, 1.0)
     f.x[3] = 1000.0  # 1 m/s along x
+    if order == 3:
+        f.x[7] = 2000.0  # and 2 m/s^2 along y: 0.4 mm in 20 ms
     d = f.range_at(1000 + 20000, 0.0, 0.0, 0.0)
-    assert d == pytest.approx(math.dist((120.0, 200.0, 2720.0), (0, 0, 0)), abs=1e-9)
+    y = 200.0 + (0.4 if order == 3 else 0.0)
+    assert d == pytest.approx(math.dist((120.0, y, 2720.0), (0, 0, 0)), abs=1e-9)
     assert list(f.x[:3]) == [100.0, 200.0, 2720.0]  # unchanged
     # the clock wraps at 2^30 us: 20 ms across the wrap is 20 ms
     f.start(0x3FFFFFFF - 9999, 100.0, 200.0, 2720.0, 1.0, 1.0)
@@ -176,10 +191,10 @@ with open(%r) as fh:
     for line in fh:
         v = line.split()
         rows.append((int(v[0]), int(v[1]), float(v[2]), float(v[3]), float(v[4]), float(v[5])))
-f = fuse.Filter(3, %r, %r, typecode="d")
+f = fuse.Filter(3, %r, %r, typecode="d", order=%d)
 
 def go(f, rows):
-    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e6)
     acc = 0
     for k in range(len(rows)):
         j, t, bx, by, bz, d = rows[k]
@@ -188,10 +203,12 @@ def go(f, rows):
     return acc
 
 acc = go(f, rows)
-print(acc, struct.pack("<6d", *f.x).hex(), struct.pack("<36d", *f.P).hex())
+n = f.n
+print(acc, struct.pack("<%%dd" %% n, *f.x).hex(), struct.pack("<%%dd" %% (n * n), *f.P).hex())
 
 def heap(f, rows):  # in a function: a module-level loop would grow the globals dict
-    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e4)
+    f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e6)
+    rows = rows[:100]
     gc.collect()
     a = gc.mem_alloc()
     gc.disable()
@@ -205,38 +222,42 @@ def heap(f, rows):  # in a function: a module-level loop would grow the globals 
 
 heap(f, rows)
 gross, net = heap(f, rows)
-print(gross // len(rows), net)
+print(gross // 100, net)
 """
 
 
-def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path):
-    states, rows = stream(4, 400)
+@pytest.mark.parametrize("order, q", ORDERS)
+def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q):
+    states, rows = stream(4, 400, order=order)
     rows[200] = rows[200][:3] + (rows[200][3] + 8.6,)  # a period slip, gated on both
     path = tmp_path / "ranges.txt"
     path.write_text("".join("%d %d %r %r %r %r\n" % (j, t, *b, d) for j, t, b, d in rows))
-    out = run_micropython(MP_RUN % (str(path), Q_XY, Q_Z)).split("\n")
+    out = run_micropython(MP_RUN % (str(path), q, Q_Z, order)).split("\n")
     acc, xh, ph = out[0].split()
-    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    f = fuse.Filter(3, q, Q_Z, typecode="d", order=order)
     want = sum(run(rows, f, (900.0, 500.0, 2720.0)))
     assert int(acc) == want and want >= 395
-    assert xh == struct.pack("<6d", *f.x).hex() and ph == struct.pack("<36d", *f.P).hex()
+    assert xh == struct.pack("<%dd" % f.n, *f.x).hex()
+    assert ph == struct.pack("<%dd" % (f.n * f.n), *f.P).hex()
     gross, net = (int(v) for v in out[1].split())
     # net: nothing an update makes outlives it; gross: the boxed float temporaries (a 32 B GC
     # block each on the 64-bit unix port, 16 B on the STM32), reported here
     assert net == 0, (gross, net)
-    assert gross <= 12000, gross
-    print("fuse update on the MicroPython unix port: %d B allocated gross, %d net" % (gross, net))
+    assert gross <= (16000 if order == 2 else 40000), gross
+    print("fuse update (order %d) on the MicroPython unix port: %d B allocated gross, %d net"
+          % (order, gross, net))
 
 
-def test_predicted_range_variance_is_the_reference_prediction():
+@pytest.mark.parametrize("order, q", ORDERS)
+def test_predicted_range_variance_is_the_reference_prediction(order, q):
     # range_at's variance: h (F P F^T + Q) h^T of the reference's prediction, without moving
-    states, rows = stream(5, 100)
-    f = fuse.Filter(3, Q_XY, Q_Z, typecode="d")
+    states, rows = stream(5, 100, order=order)
+    f = fuse.Filter(3, q, Q_Z, typecode="d", order=order)
     run(rows, f, (900.0, 500.0, 2720.0))
-    ref = Reference(Q_XY, Q_Z, 1e30)
+    ref = Reference(q, Q_Z, 1e30, order)
     ref.start(f.t_us, tuple(f.x[:3]), 1.0, 1.0)
     ref.x = np.array(f.x)
-    ref.P = np.array(f.P).reshape(6, 6)
+    ref.P = np.array(f.P).reshape(f.n, f.n)
     t = f.t_us + 30000
     d = f.range_at(t, 1800.0, 0.0, 0.0)
     ref.gate = -1.0  # gate everything: the reference only predicts

@@ -16,7 +16,7 @@ P[1] = P[6] = -1.5  # x-y covariance: correlation -1.5 / (2 x 3) = -0.25
 
 def sentence(state=1, enc=None):
     enc = enc or records.Encoder()
-    n = enc.kf_sentence(123456, 7, state, 123450123, X, P, 3, 1)
+    n = enc.kf_sentence(123456, 7, state, 123450123, X, P, 6, 3, 1)
     return bytes(enc.text_view(n))
 
 
@@ -49,10 +49,22 @@ def test_kf_sentence_round_trips_and_a_stopped_filter_reads_zeros():
 def test_the_longest_kf_sentence_fits():
     enc = records.Encoder()
     big = [-1.0e9] * 6
-    n = enc.kf_sentence(2 ** 30 - 1, 65535, 2, 2 ** 30 - 1, big, [1.0e18] * 36, 16, 16)
+    n = enc.kf_sentence(2 ** 30 - 1, 65535, 2, 2 ** 30 - 1, big, [1.0e18] * 36, 6, 16, 16)
     assert n <= records.TEXT_MAX
     r = stream.decode_sentence(bytes(enc.text_view(n)))
     assert r["x_mm"] == -1.0e9 and r["sx_mm"] == 1.0e9 and math.isclose(r["rxy"], 1.0)
+
+
+def test_a_nine_state_filter_reads_its_own_diagonal():
+    # order 3 (x, v, a per axis): P is 9 x 9, the sigmas and rxy from its own places
+    P9 = [0.0] * 81
+    for i, v in enumerate((4.0, 9.0, 0.25)):
+        P9[i * 10] = v
+    P9[1] = P9[9] = 3.0
+    enc = records.Encoder()
+    n = enc.kf_sentence(1, 2, 1, 3, X + [0.0] * 3, P9, 9, 3, 0)
+    r = stream.decode_sentence(bytes(enc.text_view(n)))
+    assert (r["sx_mm"], r["sy_mm"], r["sz_mm"], r["rxy"]) == (2.0, 3.0, 0.5, 0.5)
 
 
 def test_board_encoder_writes_the_same_bytes():
@@ -63,7 +75,7 @@ enc = records.Encoder()
 X = array("d", %r)
 P = array("d", %r)
 for state in (0, 1, 2):
-    n = enc.kf_sentence(123456, 7, state, 123450123, X, P, 3, 1)
+    n = enc.kf_sentence(123456, 7, state, 123450123, X, P, 6, 3, 1)
     print(bytes(enc.text_view(n)).hex())
 """ % (X, P))
     assert out.split() == [sentence(s).hex() for s in (0, 1, 2)]

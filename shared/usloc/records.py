@@ -195,11 +195,11 @@ class Encoder:
             p = _put_fixed(b, p + 1, values[k], _SCALE) if r is None else _put_bytes(b, p + 1, r)
         return _finish_sentence(b, p)
 
-    def kf_sentence(self, t_ms, seq, state, epoch_us, x, P, used, gated):
+    def kf_sentence(self, t_ms, seq, state, epoch_us, x, P, n, used, gated):
         """$USKF sentence: the range filter (usloc.fuse) after the fix seq: state (0 not running,
         1 running, 2 started at this fix), the instant epoch_us its state refers to, x (x, y, z
-        mm, vx, vy, vz mm/s), the standard deviations of x, y, z from P (6 x 6, row-major), the
-        x-y correlation, and this fix's ranges used and gated out."""
+        mm, vx, vy, vz mm/s, ...), the standard deviations of x, y, z from P (n x n, row-major),
+        the x-y correlation, and this fix's ranges used and gated out."""
         b = self.text
         p = _put_bytes(b, 0, b"$USKF,")
         p = _put_uint(b, p, t_ms)
@@ -214,9 +214,9 @@ class Encoder:
             p = _put_fixed(b, p + 1, x[i] if state else 0.0, 1000)
         for i in range(3):
             b[p] = 44
-            p = _put_fixed(b, p + 1, P[i * 7] ** 0.5 if state else 0.0, 1000)
+            p = _put_fixed(b, p + 1, P[i * (n + 1)] ** 0.5 if state else 0.0, 1000)
         b[p] = 44
-        d = (P[0] * P[7]) ** 0.5
+        d = (P[0] * P[n + 1]) ** 0.5
         p = _put_fixed(b, p + 1, P[1] / d if state and d > 0.0 else 0.0, 10000)
         b[p] = 44
         p = _put_uint(b, p + 1, used)

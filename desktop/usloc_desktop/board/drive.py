@@ -190,7 +190,7 @@ def kf_on_fixes(t_s, xyz, q=None, r_mm=3.0):
     positions (white acceleration q mm^2/s^3, the fix's noise r_mm per axis). Returns (M, 3)."""
     from usloc import fuse
 
-    q = fuse.Q_XY if q is None else q
+    q = fuse.Q_XY_CV if q is None else q
     out = np.zeros_like(xyz)
     x = np.zeros((3, 2))
     P = None
