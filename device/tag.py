@@ -291,7 +291,7 @@ class Tag:
         if not f.running:
             return -1
         b = self.pos[self.ids[k]]
-        d = f.range_at(self.t_trig[k], b[0], b[1], b[2])
+        d = f.range_at(self.t_trig[k], b[0], b[1], b[2], not self.flight)
         if self.flight:  # at the arrival: the flight of that range, once more
             d = f.range_at(self.t_trig[k] + self._flight_us(self._index(k, d)), b[0], b[1], b[2])
         if f.pred[1] > PICK_VAR_MM2:

@@ -102,7 +102,6 @@ class Filter:
             return
         n = self.n
         s = self.x
-        p = self.P
         h = 0.5 * dt * dt
         # F: derivative d += dt (d + 1) + dt^2/2 (d + 2), lowest derivative first: each row
         # (column) reads only rows (columns) of higher derivatives, not yet changed
@@ -111,6 +110,12 @@ class Filter:
                 s[r] += dt * s[r + 3] + h * s[r + 6]
             else:
                 s[r] += dt * s[r + 3]
+        self._move_p(dt, h)
+        self._add_q(dt)
+
+    def _move_p(self, dt, h):
+        n = self.n
+        p = self.P
         for r in range(n - 3):
             two = r < 3 and n == 9
             for col in range(n):
@@ -118,14 +123,17 @@ class Filter:
                     p[r * n + col] += dt * p[(r + 3) * n + col] + h * p[(r + 6) * n + col]
                 else:
                     p[r * n + col] += dt * p[(r + 3) * n + col]
+        # the columns: F P F^T is symmetric, so its upper triangle (r <= col) only, then mirrored
         for col in range(n - 3):
             two = col < 3 and n == 9
-            for r in range(n):
+            for r in range(col + 1):
                 if two:
                     p[r * n + col] += dt * p[r * n + col + 3] + h * p[r * n + col + 6]
                 else:
                     p[r * n + col] += dt * p[r * n + col + 3]
-        self._add_q(dt)
+        for r in range(n):
+            for col in range(r):
+                p[r * n + col] = p[col * n + r]
 
     def _add_q(self, dt):
         # white noise q on the highest derivative, exactly discretised: between derivatives a and
@@ -133,24 +141,28 @@ class Filter:
         n = self.n
         o = self.order
         p = self.P
+        pw = self._ph  # scratch: dt^k / (k (o-1-a)! (o-1-b)!) by k, 1..5
+        for k in range(1, 2 * o):
+            pw[k] = dt ** k / k
+        if o == 3:
+            pw[5] /= 4.0  # a = b = 0: 2! 2!
+            pw[4] /= 2.0  # a + b = 1: 2! 1!
+            # k = 3 comes from (0, 2) with 2! and from (1, 1) with 1: told apart below
         for i in range(3):
             q = self.q_z if i == 2 else self.q_xy
             for a in range(o):
                 for b in range(a, o):
                     k = 2 * o - 1 - a - b
-                    f = k
-                    if o - 1 - a == 2:
-                        f *= 2
-                    if o - 1 - b == 2:
-                        f *= 2
-                    v = q * dt ** k / f
+                    v = q * pw[k]
+                    if o == 3 and a == 0 and b == 2:
+                        v /= 2.0
                     p[(3 * a + i) * n + 3 * b + i] += v
                     if a != b:
                         p[(3 * b + i) * n + 3 * a + i] += v
 
-    def range_at(self, t_us, bx, by, bz):
+    def range_at(self, t_us, bx, by, bz, with_var=True):
         """The range (mm) to beacon (bx, by, bz) the state predicts at t_us (state unchanged);
-        its variance (mm^2) goes to self.pred[1], the range to self.pred[0]."""
+        its variance (mm^2, if with_var) goes to self.pred[1], the range to self.pred[0]."""
         dt = self.dt_s(t_us)
         n = self.n
         o = self.order
@@ -172,18 +184,19 @@ class Filter:
         pr = self.pred
         pr[0] = r
         pr[1] = 0.0
-        if r == 0.0:
+        if r == 0.0 or not with_var:
             return r
+        # g = F^T h^T (h = (u, 0, ...) at the predicted position): g[3a + i] = c[a] u_i; the
+        # variance g^T P g, its symmetric half twice
         for i in range(3):
             u[i] /= r
-        # u^T (F P F^T)_positions u: sum over derivatives a, b of c[a] c[b] P[(3a+i), (3b+j)]
-        for i in range(3):
-            for j in range(3):
-                v = 0.0
-                for a in range(o):
-                    for b in range(o):
-                        v += c[a] * c[b] * p[(3 * a + i) * n + 3 * b + j]
-                pr[1] += u[i] * u[j] * v
+            for a in range(1, o):
+                u[3 * a + i] = c[a] * u[i]
+        for k in range(n):
+            v = 0.5 * p[k * n + k] * u[k]
+            for m in range(k + 1, n):
+                v += p[k * n + m] * u[m]
+            pr[1] += 2.0 * u[k] * v
         # + Q's position block: q dt^(2o-1) / ((2o-1) ((o-1)!)^2)
         k = 2 * o - 1
         f = k * 4 if o == 3 else k

@@ -35,7 +35,7 @@ def run(args=None, fixes=50):
     try:
         env = dict(os.environ, USLOC_WORLD=server.address,
                    MICROPYPATH=os.pathsep.join((os.path.dirname(SHARED), DEVICE)))
-        r = subprocess.run([micropython_path(), "-X", "heapsize=256K", MP_SCRIPT, str(fixes)],
+        r = subprocess.run([micropython_path(), "-X", "heapsize=1M", MP_SCRIPT, str(fixes)],
                            capture_output=True, text=True, timeout=120, env=env)
     finally:
         server.close()
