@@ -26,6 +26,7 @@ def run_cli(capsys, *argv):
     ("t_s,x_mm,y_mm\n0,900,500\n1,9000,500\n", "line 3: (9000, 500) mm is outside"),
     ("t_s,x_mm,y_mm\n0,900,nan\n1,900,500\n", "line 2: expected 3 numbers"),
     ("t_s,x_mm,y_mm\n0,900,500\n", "a header line and at least 2 rows"),
+    ("t_s,x_mm,y_mm\n0,900,500\n0.5,910,500\n", "lasts 0.5 s; a drive needs at least 1 s"),
 ])
 def test_bad_trajectory_files_are_one_line_and_exit_2(capsys, tmp_path, text, message):
     path = tmp_path / "t.csv"

@@ -182,6 +182,9 @@ def load_csv(path, site):
             raise TrajectoryError("%s: line %d: (%g, %g) mm is outside every beacon's beam"
                                   % (path, n, x, y))
     a = np.array([v for _, v in vals])
+    if a[-1, 0] - a[0, 0] < 1.0:
+        raise TrajectoryError("%s: lasts %g s; a drive needs at least 1 s"
+                              % (path, a[-1, 0] - a[0, 0]))
     return Path(a[:, 0], a[:, 1], a[:, 2], z)
 
 
