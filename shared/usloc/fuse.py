@@ -1,0 +1,249 @@
+"""Position filter: an extended Kalman filter on ranges, each fused at its own instant.
+
+State per axis (x, y, z; mm): position, velocity and, with order 3 (the default), acceleration,
+laid out derivative by derivative: x, y, z, vx, vy, vz[, ax, ay, az]. The highest derivative is
+driven by white noise of spectral density q (order 3: jerk, mm^2/s^5; order 2: acceleration,
+mm^2/s^3; q_z for z). Each range is one scalar update at the instant its burst reached the tag
+(Bitcraze's Loco positioning fuses each UWB range alike), so the 13.7 ms between a fix's three
+ranges is motion, not noise. Before the update the range's innovation y = d - |p - b| is gated
+with its variance s = h P h^T + R (chi-square, one degree of freedom: y^2 > gate s is thrown
+out: an echo, a period slip). `gated_run[j]` counts slot j's consecutive gated ranges, so the
+caller can report a beacon that keeps failing.
+
+Why acceleration: a robot that turns or brakes at 2 m/s^2 moves a constant-velocity prediction
+by a T^2 / 2 = 1.7 mm off in one beacon's 41 ms, a fifth of a 40 kHz period; measured in the twin
+(usloc drive, seed 1, 10 s, 1 m/s on the demo's ellipse) the predicted range is 1.0 mm rms off
+with order 3 against 1.8 with order 2, and the filtered xy error 2.5 mm against 3.7.
+
+Board-safe and allocation-free: the state and covariance live in arrays made once (float32 on
+a single-precision board, doubles elsewhere), an update makes no object that outlives it (its
+float temporaries are boxed on MicroPython: net heap 0, gross measured in tests/test_fuse.py).
+Time is the tag's microsecond clock (ints, wrapping at 2^30).
+
+    f = Filter(slots=3)
+    f.start(t_us, x, y, z, pos_var_mm2, vel_var)     # from a least-squares fix
+    ok = f.update(j, t_us, bx, by, bz, d_mm, var_mm2)  # one range of beacon slot j
+    f.x[0..n-1], f.P[i * f.n + j], f.t_us             # state at the last update's instant
+    f.last[0], f.last[1]                              # its innovation y (mm) and y^2 / s"""
+from array import array
+
+from ._mp import const
+
+_MASK = const(0x3FFFFFFF)
+# the board's floats: float32 if 1 + 1e-10 rounds to 1 (an STM32 port), else doubles
+FLOAT = "f" if 1.0 + 1e-10 == 1.0 else "d"
+GATE_CHI2 = 10.83  # 99.9 % of chi-square, 1 degree of freedom
+ORDER = 3  # position, velocity, acceleration
+Q_XY = 1.0e7  # order 3: white jerk, mm^2/s^5 (order 2: white acceleration, mm^2/s^3)
+Q_Z = 1.0e3  # a robot's tag height hardly changes
+Q_XY_CV = 1.0e5  # the white acceleration of an order-2 filter (usloc drive's comparison)
+ACC_VAR = 4.0e6  # a start's acceleration variance, (mm/s^2)^2: (2 m/s^2)^2
+MAX_DT_S = 1.0  # a longer gap than this is no prediction: start again
+_MIN_VAR = 1e-6  # floor of a diagonal entry after an update (float32 rounding)
+
+
+class Filter:
+    def __init__(self, slots=16, q_xy=Q_XY, q_z=Q_Z, gate_chi2=GATE_CHI2, typecode=FLOAT,
+                 order=ORDER):
+        if order not in (2, 3):
+            raise ValueError("order: 2 or 3")
+        self.order = order
+        n = self.n = 3 * order
+        self.q_xy = q_xy
+        self.q_z = q_z
+        self.gate_chi2 = gate_chi2
+        self.x = array(typecode, [0.0] * n)
+        self.P = array(typecode, [0.0] * (n * n))
+        self._ph = array(typecode, [0.0] * n)  # P h^T
+        self._c = array(typecode, [1.0, 0.0, 0.0])  # F's coefficients: 1, dt, dt^2 / 2
+        self.gated_run = array("H", [0] * slots)  # consecutive gated ranges per slot
+        self.gated = 0  # ranges gated since start()
+        self.accepted = 0
+        self.t_us = 0
+        self.running = False
+        self.last = array(typecode, [0.0, 0.0])  # last y, y^2/s
+        self.pred = array(typecode, [0.0, 0.0])  # range_at's range and its variance
+
+    def start(self, t_us, x, y, z, pos_var, vel_var, acc_var=ACC_VAR):
+        """(Re)start at (x, y, z) mm, at rest, variances pos_var mm^2, vel_var (mm/s)^2 and
+        (order 3) acc_var (mm/s^2)^2."""
+        s = self.x
+        p = self.P
+        n = self.n
+        for i in range(n):
+            s[i] = 0.0
+        for i in range(n * n):
+            p[i] = 0.0
+        s[0] = x
+        s[1] = y
+        s[2] = z
+        for i in range(3):
+            p[i * (n + 1)] = pos_var
+            p[(3 + i) * (n + 1)] = vel_var
+            if n == 9:
+                p[(6 + i) * (n + 1)] = acc_var
+        g = self.gated_run
+        for i in range(len(g)):
+            g[i] = 0
+        self.gated = 0
+        self.accepted = 0
+        self.t_us = t_us
+        self.running = True
+
+    def dt_s(self, t_us):
+        """Seconds from the state's instant to t_us (the clock wraps at 2^30 us)."""
+        return ((t_us - self.t_us) & _MASK) * 1e-6
+
+    def predict(self, t_us):
+        """Move the state and its covariance on to t_us: x = F x, P = F P F^T + Q."""
+        dt = self.dt_s(t_us)
+        self.t_us = t_us
+        if dt == 0.0:
+            return
+        n = self.n
+        s = self.x
+        h = 0.5 * dt * dt
+        # F: derivative d += dt (d + 1) + dt^2/2 (d + 2), lowest derivative first: each row
+        # (column) reads only rows (columns) of higher derivatives, not yet changed
+        for r in range(n - 3):
+            if r < 3 and n == 9:
+                s[r] += dt * s[r + 3] + h * s[r + 6]
+            else:
+                s[r] += dt * s[r + 3]
+        self._move_p(dt, h)
+        self._add_q(dt)
+
+    def _move_p(self, dt, h):
+        n = self.n
+        p = self.P
+        for r in range(n - 3):
+            two = r < 3 and n == 9
+            for col in range(n):
+                if two:
+                    p[r * n + col] += dt * p[(r + 3) * n + col] + h * p[(r + 6) * n + col]
+                else:
+                    p[r * n + col] += dt * p[(r + 3) * n + col]
+        # the columns: F P F^T is symmetric, so its upper triangle (r <= col) only, then mirrored
+        for col in range(n - 3):
+            two = col < 3 and n == 9
+            for r in range(col + 1):
+                if two:
+                    p[r * n + col] += dt * p[r * n + col + 3] + h * p[r * n + col + 6]
+                else:
+                    p[r * n + col] += dt * p[r * n + col + 3]
+        for r in range(n):
+            for col in range(r):
+                p[r * n + col] = p[col * n + r]
+
+    def _add_q(self, dt):
+        # white noise q on the highest derivative, exactly discretised: between derivatives a and
+        # b (0: position) of one axis, q dt^k / (k (o-1-a)! (o-1-b)!), k = 2 o - 1 - a - b
+        n = self.n
+        o = self.order
+        p = self.P
+        pw = self._ph  # scratch: dt^k / (k (o-1-a)! (o-1-b)!) by k, 1..5
+        for k in range(1, 2 * o):
+            pw[k] = dt ** k / k
+        if o == 3:
+            pw[5] /= 4.0  # a = b = 0: 2! 2!
+            pw[4] /= 2.0  # a + b = 1: 2! 1!
+            # k = 3 comes from (0, 2) with 2! and from (1, 1) with 1: told apart below
+        for i in range(3):
+            q = self.q_z if i == 2 else self.q_xy
+            for a in range(o):
+                for b in range(a, o):
+                    k = 2 * o - 1 - a - b
+                    v = q * pw[k]
+                    if o == 3 and a == 0 and b == 2:
+                        v /= 2.0
+                    p[(3 * a + i) * n + 3 * b + i] += v
+                    if a != b:
+                        p[(3 * b + i) * n + 3 * a + i] += v
+
+    def range_at(self, t_us, bx, by, bz, with_var=True):
+        """The range (mm) to beacon (bx, by, bz) the state predicts at t_us (state unchanged);
+        its variance (mm^2, if with_var) goes to self.pred[1], the range to self.pred[0]."""
+        dt = self.dt_s(t_us)
+        n = self.n
+        o = self.order
+        s = self.x
+        p = self.P
+        c = self._c
+        c[1] = dt
+        c[2] = 0.5 * dt * dt
+        u = self._ph
+        for i in range(3):
+            v = s[i]
+            for e in range(1, o):
+                v += c[e] * s[3 * e + i]
+            u[i] = v
+        u[0] -= bx
+        u[1] -= by
+        u[2] -= bz
+        r = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) ** 0.5
+        pr = self.pred
+        pr[0] = r
+        pr[1] = 0.0
+        if r == 0.0 or not with_var:
+            return r
+        # g = F^T h^T (h = (u, 0, ...) at the predicted position): g[3a + i] = c[a] u_i; the
+        # variance g^T P g, its symmetric half twice
+        for i in range(3):
+            u[i] /= r
+            for a in range(1, o):
+                u[3 * a + i] = c[a] * u[i]
+        for k in range(n):
+            v = 0.5 * p[k * n + k] * u[k]
+            for m in range(k + 1, n):
+                v += p[k * n + m] * u[m]
+            pr[1] += 2.0 * u[k] * v
+        # + Q's position block: q dt^(2o-1) / ((2o-1) ((o-1)!)^2)
+        k = 2 * o - 1
+        f = k * 4 if o == 3 else k
+        pr[1] += (self.q_xy * (u[0] * u[0] + u[1] * u[1]) + self.q_z * u[2] * u[2]) \
+            * dt ** k / f
+        return r
+
+    def update(self, j, t_us, bx, by, bz, d_mm, var_mm2):
+        """Range d_mm (variance var_mm2) of the beacon at (bx, by, bz) in slot j, reaching the tag
+        at t_us: predict to t_us, gate, fuse. False: gated (the state only predicted)."""
+        self.predict(t_us)
+        n = self.n
+        s = self.x
+        p = self.P
+        ph = self._ph
+        dx = s[0] - bx
+        dy = s[1] - by
+        dz = s[2] - bz
+        r = (dx * dx + dy * dy + dz * dz) ** 0.5
+        if r == 0.0:
+            return False
+        ux = dx / r
+        uy = dy / r
+        uz = dz / r
+        for i in range(n):  # P h^T, h = (u, 0, ...)
+            ph[i] = p[i * n] * ux + p[i * n + 1] * uy + p[i * n + 2] * uz
+        sv = ph[0] * ux + ph[1] * uy + ph[2] * uz + var_mm2
+        y = d_mm - r
+        last = self.last
+        last[0] = y
+        last[1] = y * y / sv
+        if last[1] > self.gate_chi2:
+            self.gated_run[j] += 1
+            self.gated += 1
+            return False
+        self.gated_run[j] = 0
+        self.accepted += 1
+        a = y / sv
+        for i in range(n):
+            s[i] += ph[i] * a
+        # P -= (P h^T)(P h^T)^T / s, both halves from the same product: symmetric by construction
+        for i in range(n):
+            k = ph[i] / sv
+            for m in range(i, n):
+                v = p[i * n + m] - k * ph[m]
+                p[i * n + m] = v
+                p[m * n + i] = v
+            if p[i * (n + 1)] < _MIN_VAR:
+                p[i * (n + 1)] = _MIN_VAR
+        return True
