@@ -23,6 +23,7 @@ SCAN_AFTER_INVALID = 2  # consecutive invalid fixes that count as a lost track
 DROP_AFTER_MISSES = 3  # consecutive misses after which a tracked beacon is left out until a scan
 KEEP_FRACTION = 0.8  # keep the current beacons while their geometry is this good vs the best
 MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks arithmetic
+STATUS_EVERY_US = 10000000  # a status notice (fixes, invalid, heap) every 10 s of the tag's clock
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
             "address": 99, "realtime": False, "fixes": -1,
@@ -75,24 +76,32 @@ def _merge(where, user, defaults):
 
 def load_config(path, notify):
     """tag.json merged over DEFAULTS (a partial "board" over its defaults); a missing file is
-    fine, a bad one is reported and the defaults are used."""
-    cfg = dict(DEFAULTS)
+    fine, a bad one (unreadable, not UTF-8 JSON, a directory, a wrong field) is reported and the
+    defaults are used. Read as a site file is (usloc.site.read_json)."""
     try:
-        import json
-
-        with open(path) as f:
-            user = json.load(f)
+        user = sitemod.read_json(path, path)
+    except sitemod.FileMissing:
+        return dict(DEFAULTS)
+    except Exception as e:  # a SiteError; anything else must not stop the tag either
+        notify(b"ERROR", "%s; using the defaults" % (str(e) or repr(e)))
+        return dict(DEFAULTS)
+    try:
         cfg = _merge("tag", user, DEFAULTS)
         sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
         sitemod.one_of("method", cfg["method"], solve.METHODS)
         sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
         sitemod.number("address", cfg["address"], 0, 255)
-    except OSError:
-        pass
-    except ValueError as e:  # a SiteError, or a JSON syntax error
-        notify(b"ERROR", "%s: %s; using the defaults" % (path, e))
-        cfg = dict(DEFAULTS)
+        sitemod.number("fixes", cfg["fixes"], -1, 1 << 30)
+        _name("site", cfg["site"])
+    except Exception as e:
+        notify(b"ERROR", "%s: %s; using the defaults" % (path, str(e) or repr(e)))
+        return dict(DEFAULTS)
     return cfg
+
+
+def _name(where, v):
+    if not 0 < len(v) <= 255:
+        raise sitemod.SiteError("%s: a path of 1..255 characters" % where)
 
 
 def _unit(b, p):
@@ -148,6 +157,8 @@ class Tag:
         # that trigger as a duplicate): start anywhere
         self.trigger_seq = int.from_bytes(os.urandom(2), "little") if hasattr(os, "urandom") else 0
         self.fixes = 0
+        self.invalid_total = 0
+        self.status_at = self.hw.now_us()
         self.last = None  # last valid position
         self.invalid = 0
         self.current = []  # beacons of the last tracked fix
@@ -322,6 +333,7 @@ class Tag:
             self.last = (fix.x, fix.y, fix.z)
             self.invalid = 0
         else:
+            self.invalid_total += 1
             self.invalid += 1
             if self.invalid >= SCAN_AFTER_INVALID and self.last is not None:
                 self.last = None
@@ -331,7 +343,16 @@ class Tag:
         while fixes != 0:
             self.fix()
             gc.collect()  # here, overlapped with nothing costly: the heap use is one fix's worth
+            if (self.hw.now_us() - self.status_at) & MASK_US >= STATUS_EVERY_US:
+                self.status()
             fixes -= 1
+
+    def status(self):
+        """The periodic notice: fixes, invalid fixes and the heap in use and free (bytes, after
+        the collection that follows every fix: a steady figure shows no leak)."""
+        self.status_at = self.hw.now_us()
+        self.notice(b"INFO", "status: fixes %d, invalid %d, heap used %d, free %d"
+                    % (self.fixes, self.invalid_total, gc.mem_alloc(), gc.mem_free()))
 
 
 def make_hardware(cfg, capture, notify):
@@ -374,8 +395,9 @@ def main(config_path="tag.json"):
         try:
             site = sitemod.load(cfg["site"])
             break
-        except sitemod.SiteError as e:
-            notify(b"ERROR", str(e))  # and again every second, until a good file is deployed
+        except Exception as e:  # a SiteError; whatever else, the tag must keep saying so
+            # and again every second, until a good file is deployed
+            notify(b"ERROR", str(e) or repr(e))
             time.sleep(1)
     hw = make_hardware(cfg, site.capture, notify)
     tag = Tag(site, hw, out, cfg, enc)

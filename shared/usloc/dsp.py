@@ -36,6 +36,7 @@ REASONS = ("ok", "low_snr", "edge", "short_frame")
 MAX_WINDOW = const(256)
 MAX_SAMPLES = const(16384)
 MAX_SNR_DB = const(60)
+MAX_PHASE_OFFSET = const(1000)  # samples: |phase_offset| (usloc calibrate's are ~1)
 # Detector.refine: an index into REFINE
 REFINE_NONE = const(0)
 REFINE_PARABOLA = const(1)
@@ -365,12 +366,18 @@ class Detector:
                              "refine='none')")
         if not 0 <= min_snr_db <= MAX_SNR_DB:
             raise ValueError("min_snr_db: 0 .. %d (the SNR is clipped at 63 dB)" % MAX_SNR_DB)
+        if not 0 <= phase_min_snr_db <= 1000:  # from the clip (63 dB) on: the phase never
+            raise ValueError("phase_min_snr_db: 0 .. 1000 dB")
+        if not -MAX_PHASE_OFFSET <= phase_offset <= MAX_PHASE_OFFSET:
+            raise ValueError("phase_offset: -%d .. %d samples" % (MAX_PHASE_OFFSET,
+                                                                 MAX_PHASE_OFFSET))
         self.n = n
         self.window = window
         self.step = step
         self.refine = REFINE.index(refine)
         self.min_snr_q8 = int(256 * 10 ** (min_snr_db / 10) + 0.5)
-        self.phase_min_snr_q8 = min(int(256 * 10 ** (phase_min_snr_db / 10) + 0.5), _CLIP_Q8)
+        self.phase_min_snr_q8 = min(int(256 * 10 ** (min(phase_min_snr_db, 70) / 10) + 0.5),
+                                   _CLIP_Q8)
         self.period_q8 = (window << 8) // bin  # one 40 kHz period in samples x 256 (1600)
         self.phase_offset_q8 = int(math.floor(phase_offset * 256 + 0.5))
         if not 0.05 <= edge_fraction <= 0.95:

@@ -18,12 +18,49 @@ silently fall back to a default."""
 import json
 import math
 
-from . import coverage, dsp, ranging, track
+from . import coverage, dsp, ranging, solve, track
+
+MAX_MESSAGE = 200  # a SiteError's message is at most this long (a bad value is shown cut short)
+MAX_FILE_BYTES = 32768  # a site file (or tag.json) read past this is refused: the board's RAM
+MAX_DEPTH = 8  # JSON nesting refused beyond this (a site file nests 3 deep)
+MAX_NAME = 64  # characters of a site's or a grid point's name
+# every coordinate within +-MAX_COORD_MM, so any two points of a site (beacons, plane, grid) lie
+# under 2 sqrt(3) MAX_COORD_MM = 0.87 MAX_RANGE_MM apart: every range the solver is given is one
+# it takes (usloc.solve: "bad_range" from MAX_RANGE_MM on)
+MAX_COORD_MM = solve.MAX_RANGE_MM / 4
+MIN_SPAN_MM = 1.0  # beacons closer than this together, or off their line, do not span a plane
+SPAN_RATIO = 1e-3  # ... nor a beacon off the line of the two farthest apart by under this ratio
+MAX_TS_US = 1000.0  # a sample period up to 1 ms (the system's is 4 us)
+MAX_T0_US = 1.0e6  # a capture that opens up to 1 s after its trigger (the system's: 2.944 ms)
 
 
 class SiteError(ValueError):
-    """A site file or dict that cannot be used; the message names the field. device/tag.py
-    reads tag.json with the same helpers (fields, number, one_of), so its errors read alike."""
+    """A site file or dict that cannot be used; the message names the field and is at most
+    MAX_MESSAGE characters. device/tag.py reads tag.json with the same helpers (read_json,
+    fields, number, one_of), so its errors read alike."""
+
+    def __init__(self, message=""):
+        message = str(message)
+        if len(message) > MAX_MESSAGE:
+            message = message[:MAX_MESSAGE - 3] + "..."
+        super().__init__(message)
+
+
+class FileMissing(SiteError):
+    """read_json: there is no file at that path (tag.json may be left out)."""
+
+
+def show(v):
+    """A short text of a bad value for a message: never the whole of a long string or list."""
+    if isinstance(v, str):
+        return repr(v) if len(v) <= 40 else repr(v[:40]) + "... (%d characters)" % len(v)
+    if isinstance(v, list):
+        return "a list of %d" % len(v) if v else "[]"
+    if isinstance(v, dict):
+        return "an object of %d fields" % len(v) if v else "{}"
+    if type(v) is int and not -10 ** 15 < v < 10 ** 15:
+        return "an integer of %d digits" % len(str(abs(v)))
+    return repr(v)[:40]
 
 
 # the capture's defaults are the detector's (usloc.dsp) and the ranging's (usloc.ranging)
@@ -56,11 +93,11 @@ def number(where, v, lo=None, hi=None, integer=False):
     SiteError "<where>: ..."."""
     if type(v) is bool or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
         kind = "an integer" if integer else "a number"
-        raise SiteError("%s: expected %s, got %r" % (where, kind, v))
+        raise SiteError("%s: expected %s, got %s" % (where, kind, show(v)))
     if v != v or v in (float("inf"), float("-inf")):
         raise SiteError("%s: must be finite, got %r" % (where, v))
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise SiteError("%s: %r is outside %s..%s" % (where, v, lo, hi))
+        raise SiteError("%s: %s is outside %s..%s" % (where, show(v), lo, hi))
     return v
 
 
@@ -68,10 +105,10 @@ def fields(where, d, defaults):
     """A JSON object's fields over a copy of defaults; SiteError "<where>: ..." when d is not an
     object or has a field that defaults lacks (a typo must not fall back to a default)."""
     if not isinstance(d, dict):
-        raise SiteError("%s: expected an object, got %r" % (where, d))
+        raise SiteError("%s: expected an object, got %s" % (where, show(d)))
     for k in d:
         if k not in defaults:
-            raise SiteError("%s: unknown field %r (known: %s)" % (where, k,
+            raise SiteError("%s: unknown field %s (known: %s)" % (where, show(k),
                                                                  ", ".join(sorted(defaults))))
     out = dict(defaults)
     out.update(d)
@@ -81,7 +118,7 @@ def fields(where, d, defaults):
 def one_of(where, v, choices):
     """v if it is one of choices (a sequence of names), else SiteError "<where>: ..."."""
     if v not in choices:
-        raise SiteError("%s: one of %s, got %r" % (where, ", ".join(choices), v))
+        raise SiteError("%s: one of %s, got %s" % (where, ", ".join(choices), show(v)))
     return v
 
 
@@ -115,7 +152,7 @@ class Site:
         """The Beacon with this id; SiteError if the site has none."""
         b = self._by_id.get(beacon_id)
         if b is None:
-            raise SiteError("no beacon with id %r in site %r" % (beacon_id, self.name))
+            raise SiteError("no beacon with id %s in site %s" % (show(beacon_id), show(self.name)))
         return b
 
     def ids(self):
@@ -182,7 +219,7 @@ def from_dict(d):
         raise SiteError("site: expected a JSON object at the top level")
     for k in d:
         if k not in _TOP:
-            raise SiteError("site: unknown field %r (known: %s)" % (k, ", ".join(_TOP)))
+            raise SiteError("site: unknown field %s (known: %s)" % (show(k), ", ".join(_TOP)))
     beacons, seen = _beacons(d.get("beacons"))
     cap = _capture(d.get("capture", {}))
     env = fields("environment", d.get("environment", {}), {"temp_c": ranging.TEMP_C,
@@ -196,11 +233,9 @@ def from_dict(d):
     grid = _grid(d.get("grid", []))
     plane = d.get("plane_z_mm")
     fix_height = _fix_height(plane, d.get("fix_height", False))
-    name = d.get("name", "site")
-    if not isinstance(name, str):
-        raise SiteError("name: expected a string")
+    name = _name("name", d.get("name", "site"))
     # keyword arguments are evaluated in order: the first bad field is the one reported
-    return Site(beacons, name=name,
+    s = Site(beacons, name=name,
                 network=number("network", d.get("network", 0), 0, 255, integer=True),
                 plane_z_mm=plane, fix_height=fix_height,
                 beam_half_angle_deg=number("beam_half_angle_deg",
@@ -211,12 +246,73 @@ def from_dict(d):
                 scale=number("calibration.scale", cal["scale"], 0.5, 2.0),
                 offset_mm=number("calibration.offset_mm", cal["offset_mm"], -1000.0, 1000.0),
                 beacon_offset_mm=offs, grid=grid, beacon_phase_offset=phase)
+    _reach(s)
+    return s
+
+
+def _name(where, v):
+    if not isinstance(v, str):
+        raise SiteError("%s: expected a string, got %s" % (where, show(v)))
+    if len(v) > MAX_NAME:
+        raise SiteError("%s: at most %d characters, got %s" % (where, MAX_NAME, show(v)))
+    return v
+
+
+def coordinate(where, v):
+    """A coordinate (mm) of a site: a number within +-MAX_COORD_MM."""
+    return number(where, v, -MAX_COORD_MM, MAX_COORD_MM)
+
+
+def _reach(s):
+    """The farthest range a frame measures (its last sample, the largest calibrated offset) must
+    be one the solver takes: under usloc.solve.MAX_RANGE_MM."""
+    c = s.capture
+    cal = s.calibration
+    off = cal["offset_mm"] + max([0.0] + [abs(v) for v in cal["beacon_offset_mm"].values()])
+    far = ranging.distance_mm(c["n_samples"], s.temp_c, s.rh, c["t0_us"], c["ts_us"],
+                              cal["scale"], off)
+    if not far < solve.MAX_RANGE_MM:
+        raise SiteError("capture: t0_us + n_samples x ts_us reaches %.0f mm, beyond the "
+                        "solver's %.0f" % (far, solve.MAX_RANGE_MM))
+
+
+def _span(beacons):
+    """SiteError unless the beacons span a plane: no two within MIN_SPAN_MM of each other, and
+    one off the line of the two farthest apart by MIN_SPAN_MM and SPAN_RATIO of their distance."""
+    for i in range(len(beacons)):
+        a = beacons[i]
+        for j in range(i):
+            if _dist(a.xyz(), beacons[j].xyz()) < MIN_SPAN_MM:
+                raise SiteError("beacons[%d]: at the position of beacons[%d]" % (i, j))
+    a = beacons[0].xyz()
+    b = a
+    for o in beacons:
+        if _dist(a, o.xyz()) > _dist(a, b):
+            b = o.xyz()
+    ab = _dist(a, b)
+    off = 0.0
+    for o in beacons:
+        c = o.xyz()
+        u = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+        v = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
+        w = _dist((u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                   u[0] * v[1] - u[1] * v[0]), (0.0, 0.0, 0.0)) / ab
+        off = max(off, w)
+    if off < MIN_SPAN_MM or off < SPAN_RATIO * ab:
+        raise SiteError("beacons: all on one line (%.1f mm off it at most): they must span a "
+                        "plane" % off)
+
+
+def _dist(p, q):
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
 def _beacons(raw):
     """The site file's beacons -> ([Beacon], {id: True})."""
     if not isinstance(raw, list) or len(raw) < 3:
         raise SiteError("beacons: expected a list of 3 or more beacons")
+    if len(raw) > 254:
+        raise SiteError("beacons: at most 254 (ids 1..254), got %d" % len(raw))
     beacons = []
     seen = {}
     for i, b in enumerate(raw):
@@ -226,9 +322,10 @@ def _beacons(raw):
         if bid in seen:
             raise SiteError("%s.id: %d is used twice" % (where, bid))
         seen[bid] = True
-        beacons.append(Beacon(bid, number(where + ".x_mm", b["x_mm"]),
-                              number(where + ".y_mm", b["y_mm"]),
-                              number(where + ".z_mm", b["z_mm"])))
+        beacons.append(Beacon(bid, coordinate(where + ".x_mm", b["x_mm"]),
+                              coordinate(where + ".y_mm", b["y_mm"]),
+                              coordinate(where + ".z_mm", b["z_mm"])))
+    _span(beacons)
     return beacons, seen
 
 
@@ -239,8 +336,8 @@ def _capture(d):
     number("capture.window", cap["window"], 2, dsp.MAX_WINDOW, integer=True)
     for k in ("bin", "step"):
         number("capture." + k, cap[k], 1, 1 << 16, integer=True)
-    for k in ("ts_us", "t0_us"):
-        number("capture." + k, cap[k], 0.0)
+    number("capture.ts_us", cap["ts_us"], 0.0, MAX_TS_US)
+    number("capture.t0_us", cap["t0_us"], 0.0, MAX_T0_US)
     number("capture.min_snr_db", cap["min_snr_db"], 0.0, dsp.MAX_SNR_DB)
     one_of("capture.refine", cap["refine"], dsp.REFINE)
     if cap["step"] > 1 and cap["refine"] != "none":
@@ -265,17 +362,15 @@ def _grid(raw):
     for i, g in enumerate(raw):
         where = "grid[%d]" % i
         g = fields(where, g, {"name": None, "x_mm": None, "y_mm": None})
-        if not isinstance(g["name"], str):
-            raise SiteError(where + ".name: expected a string")
-        grid.append((g["name"], number(where + ".x_mm", g["x_mm"]),
-                     number(where + ".y_mm", g["y_mm"])))
+        grid.append((_name(where + ".name", g["name"]), coordinate(where + ".x_mm", g["x_mm"]),
+                     coordinate(where + ".y_mm", g["y_mm"])))
     return grid
 
 
 def _fix_height(plane, fix_height):
     """fix_height, checked against the plane it fixes z to (plane_z_mm, checked here too)."""
     if plane is not None:
-        number("plane_z_mm", plane)
+        coordinate("plane_z_mm", plane)
     if type(fix_height) is not bool:
         raise SiteError("fix_height: expected true or false")
     if fix_height and plane is None:
@@ -294,7 +389,7 @@ def _per_beacon(where, d, seen, unit):
         except ValueError:
             bid = None
         if bid is None or str(bid) != k:  # "02" or " 2" would alias beacon 2
-            raise SiteError("%s: key %r is not a beacon id" % (where, k))
+            raise SiteError("%s: key %s is not a beacon id" % (where, show(k)))
         if bid not in seen:
             raise SiteError("%s: no beacon with id %d" % (where, bid))
         out[bid] = number(where + "." + k, v, -1000.0, 1000.0)
@@ -310,19 +405,79 @@ def period_us(capture):
 
 def load(path):
     """Read and validate a site file; SiteError (with the path) if it cannot be used."""
-    try:
-        with open(path) as f:
-            text = f.read()
-    except OSError as e:
-        raise SiteError("site file %s: cannot read (%s)" % (path, e))
-    try:
-        d = json.loads(text)
-    except ValueError as e:
-        raise SiteError("site file %s: not valid JSON (%s)" % (path, e))
+    where = "site file %s" % path
+    d = read_json(path, where)
     try:
         return from_dict(d)
     except SiteError as e:
-        raise SiteError("site file %s: %s" % (path, e))
+        raise SiteError("%s: %s" % (where, e))
+
+
+_ERRNO = {2: "no such file", 13: "permission denied", 21: "a directory", 20: "not a directory"}
+
+
+def read_json(path, where):
+    """The JSON value in the file at path, the one way site files and tag.json are read: at most
+    MAX_FILE_BYTES, UTF-8 (a byte order mark is skipped), nested at most MAX_DEPTH deep.
+    FileMissing when there is no such file, SiteError "<where>: ..." for anything else."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        code = getattr(e, "errno", None)
+        why = _ERRNO.get(code) or str(e)
+        raise (FileMissing if code == 2 else SiteError)("%s: cannot read (%s)" % (where, why))
+    return loads(data, where)
+
+
+def loads(data, where="site"):
+    """read_json's decoding of a file's bytes (or a str): the JSON value, or SiteError."""
+    if isinstance(data, str):
+        try:
+            data = data.encode("utf-8")
+        except UnicodeError:
+            raise SiteError("%s: not UTF-8 text" % where)
+    if len(data) > MAX_FILE_BYTES:
+        raise SiteError("%s: larger than %d bytes" % (where, MAX_FILE_BYTES))
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise SiteError("%s: UTF-16 text; save it as UTF-8" % where)
+    if data[:3] == b"\xef\xbb\xbf":
+        data = data[3:]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeError:
+        raise SiteError("%s: not UTF-8 text; save it as UTF-8" % where)
+    if depth(data) > MAX_DEPTH:
+        raise SiteError("%s: nested deeper than %d" % (where, MAX_DEPTH))
+    try:
+        return json.loads(text)
+    except Exception as e:  # a syntax error; any other kind of failure is a bad file too
+        raise SiteError("%s: not valid JSON (%s)" % (where, str(e)[:80] or type(e).__name__))
+
+
+def depth(data):
+    """How deep JSON bytes nest their arrays and objects (strings skipped); stops counting one
+    past MAX_DEPTH."""
+    level = top = 0
+    in_str = esc = False
+    for c in data:
+        if in_str:
+            if esc:
+                esc = False
+            elif c == 92:  # backslash
+                esc = True
+            elif c == 34:  # quote
+                in_str = False
+        elif c == 34:
+            in_str = True
+        elif c == 91 or c == 123:  # [ {
+            level += 1
+            top = max(top, level)
+            if top > MAX_DEPTH:
+                break
+        elif c == 93 or c == 125:
+            level -= 1
+    return top
 
 
 def paper_grid():
@@ -334,7 +489,7 @@ def paper_grid():
 def preset(name):
     """A built-in site: "paper" is Sukop et al. 2024's test setup (section 3)."""
     if name != "paper":
-        raise SiteError("unknown site preset %r (presets: paper)" % (name,))
+        raise SiteError("unknown site preset %s (presets: paper)" % (show(name),))
     return Site([Beacon(1, 0.0, 0.0, 0.0), Beacon(2, 1800.0, 0.0, 0.0),
                  Beacon(3, 900.0, 1500.0, 0.0)], name="paper", plane_z_mm=2720.0,
                 grid=paper_grid())

@@ -87,63 +87,107 @@ def decode_packet(pkt):
 class StreamParser:
     """Bytes in, valid records out, never an exception. `feed(data)` returns the list of records
     completed by data. Counters: `bad_checksum` (framed records whose checksum failed),
-    `bad_format` (checksum right, content not a record), `garbage_bytes` (bytes outside any
-    record: boot chatter, noise). After a rejected record the scan restarts one byte after its
-    start, so a valid record hidden behind a false start is still found."""
+    `bad_format` (checksum right, content not a record), `torn` (of bad_checksum: sentences cut
+    short by the next one, a second `$` before the end, which the encoder never writes; such a
+    join is rejected whatever its checksum), `garbage_bytes`
+    (bytes outside any record: boot chatter, noise, torn sentences). After a rejected record the
+    scan restarts one byte after its start, so a valid record hidden behind a false start is
+    still found; a torn sentence is dropped whole at the `$` that cut it, so the record behind it
+    is found whatever its checksum. Linear in the bytes fed: each start looks at most TEXT_MAX
+    bytes ahead, and the next `$`, header and line end are each searched for once."""
 
     def __init__(self):
         self._buf = bytearray()
         self.bad_checksum = 0
         self.bad_format = 0
+        self.torn = 0
         self.garbage_bytes = 0
         self.records = 0
+        self._final = False
+
+    def flush(self):
+        """The end of the stream (a log file read to its end, a port closed): a start still
+        waiting for its end is a false start, so the records behind it come out too."""
+        self._final = True
+        try:
+            return self.feed(b"")
+        finally:
+            self._final = False
 
     def feed(self, data):
         self._buf += data
         out = []
         buf = self._buf
+        nxt = [-2, -2, -2]  # the next "$", 0xFF 0x47 and "\n" at or after the scan (-1: none)
         i = 0
         while True:
-            d = buf.find(b"$", i)
-            m = buf.find(b"\xff\x47", i)
-            starts = [s for s in (d, m) if s >= 0]
-            if not starts:
+            d = self._next(buf, nxt, 0, b"$", i)
+            m = self._next(buf, nxt, 1, b"\xff\x47", i)
+            if d < 0 and m < 0:
                 # keep a trailing 0xFF: it may be the first byte of a header (unless it is the
                 # last byte of the record just read, e.g. a CRC high byte 0xFF)
-                keep = max(i, len(buf) - 1) if buf[-1:] == b"\xff" else len(buf)
+                tail = buf[-1:] == b"\xff" and not self._final
+                keep = max(i, len(buf) - 1) if tail else len(buf)
                 self.garbage_bytes += keep - i
                 i = keep
                 break
-            s = min(starts)
+            s = d if m < 0 or 0 <= d < m else m
             self.garbage_bytes += s - i
-            i = s
-            if s == d:
-                end = buf.find(b"\n", s)
-                if end < 0:
-                    if len(buf) - s > TEXT_MAX:  # no end in sight: a false start
-                        self.garbage_bytes += 1
-                        i = s + 1
-                        continue
-                    break
-                try:
-                    out.append(decode_sentence(buf[s:end + 1]))
-                    i = end + 1
-                except ValueError as e:
-                    self._reject(e)
-                    i = s + 1
-            else:
-                if len(buf) - s < 5 or len(buf) - s < 7 + buf[s + 4]:
-                    break
-                n = 7 + buf[s + 4]
-                try:
-                    out.append(decode_packet(buf[s:s + n]))
-                    i = s + n
-                except ValueError as e:
-                    self._reject(e)
-                    i = s + 1
+            i = self._sentence(buf, nxt, s, out) if s == d else self._packet(buf, s, out)
+            if i < 0:  # the record is not complete yet
+                i = s
+                break
         del buf[:i]
         self.records += len(out)
         return out
+
+    @staticmethod
+    def _next(buf, nxt, k, token, i):
+        """The first token at or after i; nxt[k] caches it (the buffer does not change within a
+        feed and i only grows, so one search serves every start up to it)."""
+        if nxt[k] == -2 or 0 <= nxt[k] < i:
+            nxt[k] = buf.find(token, i)
+        return nxt[k]
+
+    def _sentence(self, buf, nxt, s, out):
+        """The sentence at s: where the scan goes on, or -1 to wait for more bytes."""
+        end = self._next(buf, nxt, 2, b"\n", s)
+        limit = min(s + TEXT_MAX, len(buf) if end < 0 else end)
+        cut = buf.find(b"$", s + 1, limit)
+        if cut >= 0:  # torn: the next sentence began before this one ended
+            m = nxt[1]
+            if s < m < cut:  # go on at a packet in between (a sentence is ASCII: torn there)
+                cut = m
+            self.torn += 1
+            self.bad_checksum += 1
+            self.garbage_bytes += cut - s
+            return cut
+        if end < 0 or end - s >= TEXT_MAX:
+            if end < 0 and len(buf) - s <= TEXT_MAX and not self._final:
+                return -1
+            self.garbage_bytes += 1  # no end in reach: a false start
+            return s + 1
+        try:
+            out.append(decode_sentence(buf[s:end + 1]))
+            return end + 1
+        except ValueError as e:
+            self._reject(e)
+            return s + 1
+
+    def _packet(self, buf, s, out):
+        """The Marvelmind packet at s: where the scan goes on, or -1 to wait for more bytes."""
+        if len(buf) - s < 5 or len(buf) - s < 7 + buf[s + 4]:
+            if not self._final:
+                return -1
+            self.garbage_bytes += 1  # cut short by the end of the stream: a false start
+            return s + 1
+        n = 7 + buf[s + 4]
+        try:
+            out.append(decode_packet(buf[s:s + n]))
+            return s + n
+        except ValueError as e:
+            self._reject(e)
+            return s + 1
 
     def _reject(self, e):
         if e.args and e.args[0] in ("checksum", "crc"):

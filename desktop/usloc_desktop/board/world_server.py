@@ -53,6 +53,12 @@ class Trajectory:
         return (self.points[0][0], self.points[0][1], self.z_mm)
 
 
+# pending connections the kernel queues before accept(): with 4, a burst of connects (a test
+# starting boards, a tag reconnecting at once after an outage) lost SYNs and stalled ~1 s on
+# the retransmit, 17-19 % of them
+BACKLOG = 128
+
+
 class WorldServer:
     """Serves frames of `world` (usloc_desktop.world.World) on 127.0.0.1:port (0: any free)."""
 
@@ -68,7 +74,7 @@ class WorldServer:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind(("127.0.0.1", port))
-        self._sock.listen(4)
+        self._sock.listen(BACKLOG)
         self.port = self._sock.getsockname()[1]
         self._stop = False
         self._conns = set()  # live connections, closed by close()

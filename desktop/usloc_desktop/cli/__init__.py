@@ -26,8 +26,17 @@ COMMANDS = ("bench", "campaign", "calibrate", "plan", "report", "demo", "vboard"
 BAD_INPUT = (InputError, SiteError)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line too, like every other bad input (the
+    usage itself: --help); exit code 2."""
+
+    def error(self, message):
+        print("%s: error: %s" % (self.prog, message.replace("\n", " ")), file=sys.stderr)
+        sys.exit(2)
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="usloc", description="usloc: ultrasonic indoor localization for mobile robots")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
@@ -41,6 +50,9 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    for k, v in vars(args).items():
+        if isinstance(v, list):  # argparse's value of "--opt=--"; no command takes a list
+            parser.error("argument --%s: expected one value" % k.replace("_", "-"))
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -20,6 +20,9 @@ def add_arguments(p):
 
 
 def run(args):
+    from .options import finite
+
+    finite(args.frames, "--frames", 1, 100000)
     out = {}
     for spec in PROVIDERS:
         mod_name, fn_name = spec.split(":")

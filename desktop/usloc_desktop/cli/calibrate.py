@@ -36,6 +36,7 @@ def run(args):
 
     site = options.resolve(args.site)
     finite(args.repeats, "--repeats", 1, 100000)
+    options.writable(args.out, "--out")  # now, not after the whole run
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
     if args.csv:
         cal, pl = calibration.fit(calibration.read_csv(args.csv)), None
@@ -46,8 +47,10 @@ def run(args):
         raise UsageError("measurements name beacons not in the site: %s" % sorted(unknown))
     _print(cal)
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(calibration.apply(site, cal, pl).to_dict(), f, indent=1)
+        calibrated = calibration.apply(site, cal, pl).to_dict()
+        with options.replacing(args.out, "--out") as tmp:
+            with open(tmp, "w") as f:
+                json.dump(calibrated, f, indent=1)
         print("calibrate: wrote %s" % args.out, file=sys.stderr)
     return 0
 

@@ -47,6 +47,7 @@ def run(args):
     from .options import UsageError, finite, world_errors
 
     finite(args.repeats, "--repeats", 2, 100000)
+    options.writable(args.json, "--json")  # now, not after the whole run
     site = options.resolve(args.site)
     world_errors(site, args.mount_error_mm, args.temp_error_c, args.seed)
     finite(args.transducer_spread_hz, "--transducer-spread-hz", 0, 5000, "Hz")
@@ -58,8 +59,9 @@ def run(args):
                        track=not args.no_track, survey=args.survey,
                        transducer_spread_hz=args.transducer_spread_hz)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(res, f, indent=1)
+        with options.replacing(args.json, "--json") as tmp:
+            with open(tmp, "w") as f:
+                json.dump(res, f, indent=1)
         print("campaign: wrote %s" % args.json, file=sys.stderr)
     print("%-28s %12s %12s" % ("valid points", "paper", "usloc"))
     s = res["summary"]

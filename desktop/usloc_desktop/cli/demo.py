@@ -21,8 +21,20 @@ def add_arguments(p):
                      help="pace the fixes to the simulated clock")
 
 
-def run(args):
+def _live(args):
+    """A live window (a display, not --no-live); else --png is written: checked now, not after
+    the drive."""
     import os
+
+    from . import options
+
+    if os.environ.get("DISPLAY") and not args.no_live:
+        return True
+    options.writable(args.png, "--png")
+    return False
+
+
+def run(args):
     import sys
     import time
 
@@ -40,10 +52,10 @@ def run(args):
     world_errors(site, 0.0, 0.0, args.seed)
     if site.plane_z_mm is None:
         raise UsageError("site %r needs plane_z_mm for the demo" % site.name)
+    live = _live(args)
     world = World(site, seed=args.seed)
     pl = pipelines.usloc()
     site = calibration.apply(site, calibration.calibrate(world, site, pl, repeats=5), pl)
-    live = bool(os.environ.get("DISPLAY")) and not args.no_live
     plt = figures.pyplot(interactive=live)
     fig, ax, truth_line, fix_pts = _figure(plt, site)
     if live:
@@ -77,7 +89,8 @@ def run(args):
         fix_pts.set_data(*np.array(got).T)
     ax.set_title("usloc demo: %d fixes at %.1f Hz" % (n, n / args.duration))
     if not live:
-        fig.savefig(args.png, dpi=110, bbox_inches="tight")
+        with options.replacing(args.png, "--png") as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
         print("demo: wrote %s" % args.png, file=sys.stderr)
     return 0
 

@@ -43,8 +43,11 @@ def run(args):
     import sys
 
     from . import options
-    from ..board.monitor import Log, Monitor, Plot
+    from ..board.monitor import Monitor, Plot
 
+    options.finite(args.count, "--count", 1, None)
+    options.finite(args.seconds, "--seconds", 0, None, "s", lo_open=True)
+    options.writable(args.log, "--log")
     site = options.resolve(args.site)
     plot = None
     if not args.no_plot and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -54,7 +57,7 @@ def run(args):
     # board, its world server and its folder are closed, in reverse order of opening
     with contextlib.ExitStack() as stack:
         try:
-            log = Log(args.log)
+            log = _log(args.log)
             stack.callback(log.close)
             port = args.port
             if port is None:
@@ -65,6 +68,16 @@ def run(args):
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _log(path):
+    from ..board.monitor import Log
+    from .options import UsageError
+
+    try:
+        return Log(path)
+    except OSError as e:
+        raise UsageError("--log: cannot write %s (%s)" % (path, e.strerror or e))
 
 
 def _shower(plot, quiet):

@@ -54,11 +54,13 @@ def _room_layout(args):
     finite(args.ceiling, "--ceiling", 0, 100, "m", lo_open=True)
     finite(args.tag_height, "--tag-height", 0, 100, "m")
     finite(args.side, "--side", 0.1, 100, "m")
+    options.writable(args.png, "--png")
     site = options.resolve(args.site)
     plan = planner.room_layout(width, length, args.ceiling * 1e3, args.tag_height * 1e3,
                                site.beam_half_angle_deg,
                                None if args.side is None else args.side * 1e3)
-    figures.room_plan(plan, width, length, args.png)
+    with options.replacing(args.png, "--png") as tmp:
+        figures.room_plan(plan, width, length, tmp)
     if args.json:
         print(json.dumps(dict(plan, png=args.png), indent=1))
     else:

@@ -28,6 +28,7 @@ def check(camp, where):
     if len(beacons) != nb:
         bad("beacons", "%d beacons, as the points' lists" % nb)
     _check_summary(camp.get("summary"), bad)
+    _check_settled(camp, nb, bad)
     _check_cloud(camp.get("cloud_C1", {}), bad)
 
 
@@ -95,6 +96,19 @@ def _check_summary(summ, bad):
             bad("summary.%s.rms_err_mm" % pl, "a number or null")
 
 
+def _check_settled(camp, nb, bad):
+    """usloc's figures over its settled fixes, which the report reads when every point has them
+    (paper_figures.table): each a pipeline's statistics, and the summary's."""
+    pts = camp["points"]
+    if not all("settled" in p["usloc"] for p in pts):
+        return
+    for i, p in enumerate(pts):
+        _check_pipeline(p["usloc"]["settled"], "points[%d].usloc.settled" % i, nb, bad)
+    s = camp["summary"]["usloc"].get("settled")
+    if not isinstance(s, dict) or not (s.get("rms_err_mm") is None or _num(s["rms_err_mm"])):
+        bad("summary.usloc.settled.rms_err_mm", "a number or null")
+
+
 def _check_cloud(cloud, bad):
     if not isinstance(cloud, dict) or not all(
             isinstance(v, list) and all(_nums(xy, 2) for xy in v) for v in cloud.values()):
@@ -105,17 +119,18 @@ def run(args):
     import json
     import os
 
+    from . import options
     from ..report import figures, paper_figures
     from .options import UsageError
 
     try:
         with open(args.file) as f:
             camp = json.load(f)
-    except (OSError, ValueError) as e:
-        raise UsageError("%s: not a campaign JSON (%s)" % (args.file, e))
+    except (OSError, ValueError, RecursionError) as e:
+        raise UsageError("%s: not a campaign JSON (%s)" % (args.file, str(e)[:100]))
     check(camp, args.file)
     out = args.out or (args.file[:-5] if args.file.endswith(".json") else args.file) + "_report"
-    os.makedirs(out, exist_ok=True)
+    options.folder(out, "--out")
     beacons = [(b["id"], b["x_mm"], b["y_mm"]) for b in camp.get("beacons", [])]
     figures.coverage_circles(camp, beacons, os.path.join(out, "fig07_coverage.png"))
     labels = ["T%d" % b[0] for b in beacons]

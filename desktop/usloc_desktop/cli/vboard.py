@@ -37,6 +37,7 @@ def run(args):
 
     options.finite(args.speed, "--speed", 0, SPEED_MAX_M_S, "m/s", lo_open=True)
     site = options.resolve(args.site)
+    options.folder(args.dir, "--dir")
     path = Trajectory.around(site, speed_mm_s=args.speed * 1e3)
     board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
                            keep_log=False)  # runs for ever: no log of the frames served
