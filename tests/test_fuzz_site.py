@@ -111,6 +111,10 @@ def _cases(n, seed):
     return texts
 
 
+def _syntax(line):
+    return line.split(" (")[0] if "not valid JSON" in line else line
+
+
 def test_micropython_gives_the_same_outcomes(tmp_path):
     texts = _cases(scaled(300), 15)
     path = tmp_path / "cases.jsonl"
@@ -124,18 +128,19 @@ with open(%r, "rb") as f:
             print("ok", len(s.beacons), s.capture["n_samples"])
         except site.SiteError as e:
             m = str(e)
-            print("error", len(m) <= 200, m.split(":")[0])
+            print("error", len(m) <= 200, m)
         except Exception as e:
             print("BUG", repr(e))
 """ % str(path), timeout=300)
-    got = out.strip().split("\n")
+    # the whole message alike, but a JSON syntax error's own words (each runtime's parser's)
+    got = [_syntax(g) for g in out.strip().split("\n")]
     want = []
     for t in texts:
         try:
             s = sitemod.from_dict(sitemod.loads(t.encode("utf-8")))
             want.append("ok %d %d" % (len(s.beacons), s.capture["n_samples"]))
         except sitemod.SiteError as e:
-            want.append("error True %s" % str(e).split(":")[0])
+            want.append(_syntax("error True %s" % str(e)))
     assert got == want
     assert sum(w.startswith("ok") for w in want) > 10 and sum(w.startswith("error")
                                                               for w in want) > 100

@@ -200,14 +200,14 @@ def _b(i, x, y, z=0.0):
 
 
 OUT_OF_BOUNDS = [
-    (_with(b0={"x_mm": 1e300}), "beacons[0].x_mm: 1e+300 is outside -250000.0..250000.0"),
-    (_with(b0={"y_mm": solve.MAX_RANGE_MM}), "beacons[0].y_mm: 1000000.0 is outside"),
+    (_with(b0={"x_mm": 1e300}), "beacons[0].x_mm: 1e+300 is outside -250000..250000"),
+    (_with(b0={"y_mm": solve.MAX_RANGE_MM}), "beacons[0].y_mm: 1000000 is outside"),
     (_with(b0={"z_mm": 10 ** 400}), "beacons[0].z_mm: an integer of 401 digits is outside"),
-    (_with(capture={"ts_us": 1e300}), "capture.ts_us: 1e+300 is outside 0.0..1000.0"),
-    (_with(capture={"t0_us": 1e308}), "capture.t0_us: 1e+308 is outside 0.0..1000000.0"),
+    (_with(capture={"ts_us": 1e300}), "capture.ts_us: 1e+300 is outside 0..1000"),
+    (_with(capture={"t0_us": 1e308}), "capture.t0_us: 1e+308 is outside 0..1000000"),
     (_with(capture={"t0_us": 1e6, "ts_us": 1000.0}), "capture: t0_us + n_samples x ts_us reaches"),
     (_with(plane_z_mm=1e300), "plane_z_mm: 1e+300 is outside"),
-    (_with(grid=[{"name": "A", "x_mm": 0, "y_mm": -1e7}]), "grid[0].y_mm: -10000000.0 is outside"),
+    (_with(grid=[{"name": "A", "x_mm": 0, "y_mm": -1e7}]), "grid[0].y_mm: -10000000 is outside"),
     (_with(beacons=[_b(1, 0, 0), _b(2, 0, 0), _b(3, 900, 1500)]),
      "beacons[1]: at the position of beacons[0]"),
     (_with(beacons=[_b(1, 0, 0), _b(2, 1800, 0), _b(3, 900, 0.5)]), "beacons: all on one line"),
@@ -324,6 +324,10 @@ def test_report_of_deep_or_misshapen_json_is_one_line(capsys, tmp_path):
     camp["summary"]["usloc"]["settled"] = 3
     bad.write_text(json.dumps(camp))
     _one_line(*run(capsys, "report", str(bad))[::2], "summary.usloc.settled.rms_err_mm")
+    camp["summary"]["usloc"]["settled"] = {"rms_err_mm": 1.0}
+    camp["summary"]["paper"] = {}  # (found by the long fuzz: a KeyError in the table)
+    bad.write_text(json.dumps(camp))
+    _one_line(*run(capsys, "report", str(bad))[::2], "summary.paper.rms_err_mm")
     assert sorted(os.listdir(str(tmp_path))) == ["deep.json", "settled.json"]
 
 

@@ -60,6 +60,8 @@ def show(v):
         return "an object of %d fields" % len(v) if v else "{}"
     if type(v) is int and not -10 ** 15 < v < 10 ** 15:
         return "an integer of %d digits" % len(str(abs(v)))
+    if isinstance(v, float):  # %.12g: the same text on MicroPython, whose repr differs
+        return "%.12g" % v
     return repr(v)[:40]
 
 
@@ -94,10 +96,11 @@ def number(where, v, lo=None, hi=None, integer=False):
     if type(v) is bool or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
         kind = "an integer" if integer else "a number"
         raise SiteError("%s: expected %s, got %s" % (where, kind, show(v)))
-    if v != v or v in (float("inf"), float("-inf")):
-        raise SiteError("%s: must be finite, got %r" % (where, v))
+    # an int is finite (and on MicroPython a huge one compares equal to inf)
+    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
+        raise SiteError("%s: must be finite, got %s" % (where, show(v)))
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise SiteError("%s: %s is outside %s..%s" % (where, show(v), lo, hi))
+        raise SiteError("%s: %s is outside %s..%s" % (where, show(v), show(lo), show(hi)))
     return v
 
 

@@ -91,8 +91,7 @@ def _check_pipeline(r, f, nb, bad):
 
 def _check_summary(summ, bad):
     for pl in PIPELINES:
-        if not isinstance(summ, dict) or not isinstance(summ.get(pl), dict) or \
-                not (summ[pl].get("rms_err_mm") is None or _num(summ[pl]["rms_err_mm"])):
+        if not _rms(summ.get(pl) if isinstance(summ, dict) else None):
             bad("summary.%s.rms_err_mm" % pl, "a number or null")
 
 
@@ -104,9 +103,14 @@ def _check_settled(camp, nb, bad):
         return
     for i, p in enumerate(pts):
         _check_pipeline(p["usloc"]["settled"], "points[%d].usloc.settled" % i, nb, bad)
-    s = camp["summary"]["usloc"].get("settled")
-    if not isinstance(s, dict) or not (s.get("rms_err_mm") is None or _num(s["rms_err_mm"])):
+    if not _rms(camp["summary"]["usloc"].get("settled")):
         bad("summary.usloc.settled.rms_err_mm", "a number or null")
+
+
+def _rms(s):
+    """s is an object with rms_err_mm, a number or null (the table reads it)."""
+    return isinstance(s, dict) and "rms_err_mm" in s and (s["rms_err_mm"] is None
+                                                          or _num(s["rms_err_mm"]))
 
 
 def _check_cloud(cloud, bad):
