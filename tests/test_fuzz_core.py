@@ -148,19 +148,22 @@ def f(v):
 def show(v):
     return "%.6e" % v
 
-with open(PATH) as fh:
-    cases = json.load(fh)
+def lines(kind):
+    with open(PATH + "." + kind) as fh:
+        for line in fh:
+            yield json.loads(line)
+
 det = {}
-for hexframe, refine in cases["dets"]:
+for hexframe, refine in lines("dets"):
     if refine not in det:
         det[refine] = dsp.Detector(400, 125, 20, 1, refine, 12.0, 0.5, 0.75, 30.0)
     r = det[refine].detect(bytes.fromhex(hexframe))
     print("D", r.code, r.index_q8, r.snr2_q8)
-for b, d, method, h in cases["sols"]:
+for b, d, method, h in lines("sols"):
     x = solve.locate([[f(v) for v in p] for p in b], [f(v) for v in d], method,
                      None if h is None else f(h))
     print("S", x.reason, show(x.x), show(x.y), show(x.z), show(x.residual_mm))
-for p in cases["pkts"]:
+for p in lines("pkts"):
     try:
         print("R", radio.decode(bytes.fromhex(p)))
     except ValueError as e:
@@ -170,8 +173,9 @@ for p in cases["pkts"]:
 
 def test_micropython_agrees_on_any_input(tmp_path):
     cases = _mp_cases(scaled(120), 3)
-    path = tmp_path / "cases.json"
-    path.write_text(json.dumps(cases))
+    path = tmp_path / "cases"
+    for kind, rows in cases.items():  # one case a line: the board's heap reads them one by one
+        (tmp_path / ("cases." + kind)).write_text("".join(json.dumps(r) + "\n" for r in rows))
     code = "PATH = %r\n" % str(path) + _RUN
     got = run_micropython(code, timeout=600).strip().split("\n")
     want = []

@@ -469,3 +469,13 @@ def test_argument_errors_are_one_line_too(capsys, argv, words):
     except SystemExit as e:
         rc = e.code
     _one_line(rc, capsys.readouterr().err, words)
+
+
+def test_a_checksum_in_lower_case_is_not_the_record_written():
+    # (found by the long fuzz: a flipped bit 5 turns 'A' into 'a', and int(.., 16) took it)
+    enc = records.Encoder()
+    rec = bytes(enc.text_view(enc.notice(2, b"ERROR", "2")))
+    assert rec == b"$USTXT,2,ERROR,2*2A\r\n"
+    p = stream.StreamParser()
+    assert p.feed(rec) == [{"type": "notice", "t_ms": 2, "level": "ERROR", "message": "2"}]
+    assert p.feed(rec.replace(b"*2A", b"*2a")) == [] and p.bad_format == 1

@@ -41,10 +41,10 @@ def decode_sentence(line):
     line = bytes(line).rstrip(b"\r\n")
     if len(line) < 5 or line[:1] != b"$" or line[-3:-2] != b"*":
         raise ValueError("format")
-    try:
-        want = int(line[-2:].decode(), 16)
-    except (ValueError, UnicodeDecodeError):
+    hh = line[-2:]
+    if hh.strip(b"0123456789ABCDEF"):  # two upper-case hex digits, as the encoder writes them
         raise ValueError("format")
+    want = int(hh.decode(), 16)
     if nmea_checksum(line, 1, len(line) - 3) != want:
         raise ValueError("checksum")
     try:
