@@ -28,6 +28,8 @@ UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
 PICK_VAR_MM2 = 2.0  # the filter's predicted range is given to the tracks while this sure
 GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, its track and the filter
 #                  started again (a track that ran a period off under acceleration re-acquires)
+# a range's instant: when its burst reached the tag, or when it was triggered (the twin's frames)
+RANGE_EPOCHS = ("arrival", "trigger")
 STATUS_EVERY_US = 10000000  # a status notice (fixes, invalid, heap) every 10 s of the tag's clock
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
@@ -94,6 +96,7 @@ def load_config(path, notify):
         cfg = _merge("tag", user, DEFAULTS)
         sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
         sitemod.one_of("method", cfg["method"], solve.METHODS)
+        sitemod.one_of("range_epoch", cfg["range_epoch"], RANGE_EPOCHS)
         sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
         sitemod.number("address", cfg["address"], 0, 255)
         sitemod.number("fixes", cfg["fixes"], -1, 1 << 30)
@@ -179,7 +182,7 @@ class Tag:
             self.slot[self.all_ids[j]] = j
         self.t_trig = [0] * m  # each range's trigger and its instant (us)
         self.t_rng = [0] * m
-        self.flight = cfg.get("range_epoch", "arrival") == "arrival"
+        self.flight = cfg["range_epoch"] == "arrival"
         self.kf_state = 0  # $USKF: 0 not running, 1 running, 2 (re)started at this fix
         self.kf_used = 0
         self.kf_gated = 0
