@@ -19,8 +19,10 @@ unset MAKEFLAGS MFLAGS MAKELEVEL
 CROSS=${CROSS:-arm-none-eabi-}
 JOBS=${BOARD_JOBS:-2}
 # Per board: features off so the frozen modules fit. NUCLEO_G474RE's firmware region is 352 KiB
-# (the rest of its 512 KiB is the filesystem); framebuf and deflate are of no use to the tag.
-EXTRA_NUCLEO_G474RE="-DMICROPY_PY_FRAMEBUF=0 -DMICROPY_PY_DEFLATE=0"
+# (the rest of its 512 KiB is the filesystem); framebuf, deflate, re, uctypes and the inline
+# Thumb assembler (usloc's fast code is viper) are of no use to the tag or to mpremote.
+EXTRA_NUCLEO_G474RE="-DMICROPY_PY_FRAMEBUF=0 -DMICROPY_PY_DEFLATE=0 -DMICROPY_PY_RE=0"
+EXTRA_NUCLEO_G474RE+=" -DMICROPY_PY_UCTYPES=0 -DMICROPY_EMIT_INLINE_THUMB=0"
 
 die() {
     echo "boards: $*" >&2
