@@ -1,17 +1,34 @@
-"""The board's hardware face (NUCLEO_G474RE, PYBV11): the nRF24L01 sends the trigger, the
-`adccap` C module (firmware/adccap) captures the frame by timer-triggered ADC + DMA.
+"""The board's hardware face (NUCLEO_G474RE, PYBV11, and the emulated Cortex-M4F): the radio
+sends the trigger, the `adccap` C module captures the frame.
+
+On a board the radio is the nRF24L01 (nrf24.py) and adccap (firmware/adccap) captures by
+timer-triggered ADC + DMA. On the emulated board (MicroPython's qemu port, sys.platform "qemu":
+firmware/qemu) the firmware's `emuradio` module stands in for the radio and its adccap takes the
+frame from the world server over the board's second UART; both are called the same way here.
 
 The capture runs in the background after start(), so the controller processes the previous
-frame meanwhile; wait() returns when the DMA has filled the buffer. Pins come from tag.json
+frame meanwhile; wait() returns when the frame is complete. Pins come from tag.json
 "board": {"spi", "cs", "ce", "adc"}."""
+import sys
 import time
 
-from machine import SPI, Pin
-
-import nrf24
-from usloc import radio
-
 _TIMEOUT_MS = 100
+
+
+def _radio_and_adc(pins):
+    """(the trigger radio, the ADC input): load(pkt), ce (the mark), end_pulse(), sent()."""
+    if sys.platform == "qemu":
+        import emuradio
+
+        return emuradio, pins["adc"]
+    from machine import SPI, Pin
+
+    import nrf24
+    from usloc import radio
+
+    spi = SPI(pins["spi"], baudrate=8000000, polarity=0, phase=0)
+    return (nrf24.Trigger(spi, Pin(pins["cs"]), Pin(pins["ce"]), radio.CHANNEL, radio.ADDRESS),
+            Pin(pins["adc"]))
 
 
 class BoardHardware:
@@ -22,10 +39,8 @@ class BoardHardware:
             raise ValueError("capture.ts_us must be %d us on this board" % adccap.PERIOD_US)
         self.t0_us = int(capture["t0_us"])
         self._adccap = adccap
-        adccap.init(Pin(pins["adc"]))
-        spi = SPI(pins["spi"], baudrate=8000000, polarity=0, phase=0)
-        self.radio = nrf24.Trigger(spi, Pin(pins["cs"]), Pin(pins["ce"]), radio.CHANNEL,
-                                   radio.ADDRESS)
+        self.radio, adc = _radio_and_adc(pins)
+        adccap.init(adc)
         self._buf = None
 
     def now_us(self):

@@ -2,6 +2,8 @@
 # make -C firmware host     host test programs (system gcc) into build/host/
 # make -C firmware boards   the tag firmware: MicroPython + adccap + frozen usloc, for BOARDS,
 #                           into build/boards/<BOARD>/ (boards.sh; needs a MicroPython tree)
+# make -C firmware m4       the emulated tag (MicroPython's qemu port for a Cortex-M4F, frozen
+#                           usloc) into build/m4/firmware.elf (qemu/build.sh; needs the tree)
 # make -C firmware cmsis-check   adccap's register layers against ST's headers in that tree
 # Variables: BEACON_ID (1..254), BEACON_NETWORK (0..255), BUILD (output directory),
 # MICROPY_DIR (a MicroPython source tree; default ../shared/third_party/micropython beside the
@@ -26,11 +28,12 @@ ADCCAP_TARGETS := g4 f4
 ADCCAP_OBJ := $(foreach t,$(ADCCAP_TARGETS),$(BUILD)/adccap-$(t)/adccap_core.o $(BUILD)/adccap-$(t)/adccap_$(t).o)
 
 HOST_CC ?= gcc
-HOST_CFLAGS := -std=c11 -O1 -g $(WARN) -Ibeacon -Iadccap
-HOST_TESTS := test_protocol test_trigger test_nrf24 test_burst test_board test_adccap_core test_adccap_regs
+HOST_CFLAGS := -std=c11 -O1 -g $(WARN) -Ibeacon -Iadccap -Iqemu/emucap
+HOST_TESTS := test_protocol test_trigger test_nrf24 test_burst test_board test_adccap_core test_adccap_regs \
+              test_emucap_core
 HOST_BIN := $(HOST_TESTS:%=$(BUILD)/host/%)
 
-.PHONY: all beacon adccap host boards cmsis-check clean FORCE
+.PHONY: all beacon adccap host boards m4 cmsis-check clean FORCE
 all: beacon adccap
 
 beacon: $(BEACON_ELF:.elf=.bin)
@@ -84,6 +87,7 @@ $(BUILD)/host/test_nrf24: tests/test_nrf24.c beacon/nrf24.c
 $(BUILD)/host/test_burst: tests/test_burst.c beacon/burst.c
 $(BUILD)/host/test_board: tests/test_board.c tests/fake_periph.c beacon/board.c
 $(BUILD)/host/test_adccap_core: tests/test_adccap_core.c adccap/adccap_core.c
+$(BUILD)/host/test_emucap_core: tests/test_emucap_core.c qemu/emucap/emucap_core.c
 $(BUILD)/host/test_adccap_regs: tests/test_adccap_regs.c tests/fake_periph.c adccap/adccap_core.c \
 		adccap/adccap_g4.c adccap/adccap_f4.c
 
@@ -94,7 +98,7 @@ $(BUILD)/host/test_adccap_regs: HOST_CFLAGS += -include tests/fake_periph.h \
 $(BUILD)/host/test_board: HOST_CFLAGS += -include tests/fake_periph.h \
 	'-DF303_PERIPH(type, addr)=((type *)fake_periph(addr))'
 
-$(HOST_BIN): $(wildcard beacon/*.h adccap/*.h tests/*.h)
+$(HOST_BIN): $(wildcard beacon/*.h adccap/*.h qemu/emucap/*.h tests/*.h)
 	@mkdir -p $(@D)
 	$(HOST_CC) $(HOST_CFLAGS) $(filter %.c,$^) -o $@
 
@@ -105,6 +109,10 @@ BOARD_JOBS ?= 2
 
 boards:
 	@BOARD_JOBS=$(BOARD_JOBS) CROSS=$(CROSS) bash boards.sh "$(MICROPY_DIR)" "$(BUILD)/boards" $(BOARDS)
+
+# The emulated tag (qemu port, mps2-an386 Cortex-M4F) into $(BUILD)/m4/firmware.elf: qemu/build.sh.
+m4:
+	@BOARD_JOBS=$(BOARD_JOBS) CROSS=$(CROSS) bash qemu/build.sh "$(MICROPY_DIR)" "$(abspath $(BUILD))/m4"
 
 # The checks of adccap_cmsis_<series>.c, which the port build also compiles: here with the
 # project's warnings, against the CMSIS device headers and LL drivers of MICROPY_DIR's stm32lib.

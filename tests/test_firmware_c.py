@@ -121,6 +121,7 @@ def test_decoder_matches_every_shared_vector(build):
     ("test_board", 8),
     ("test_adccap_core", 75),
     ("test_adccap_regs", 170),
+    ("test_emucap_core", 5000),
 ])
 def test_host_unit(build, name, min_checks):
     p = run(build, name)

@@ -20,7 +20,7 @@ ROOMS = {"cli": {"analysis", "board", "report", "twin", "bench", "errors"},
          "report": {"errors"}, "twin": {"errors"}, "errors": set()}
 # what the board code may import besides itself: MicroPython's own modules
 BOARD_STDLIB = {"math", "array", "struct", "json", "micropython", "gc", "sys", "os", "time"}
-DEVICE_STDLIB = {"machine", "socket", "adccap"}
+DEVICE_STDLIB = {"machine", "socket", "adccap", "emuradio"}
 
 
 def modules():

@@ -4,12 +4,12 @@
 # Idempotent: run it again any time; it only installs what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
+if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || ! command -v qemu-system-arm >/dev/null 2>&1; then
     if [ "$(id -u)" = 0 ]; then
         apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm >/dev/null
     else
-        echo "setup: arm-none-eabi-gcc missing; run: sudo apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi" >&2
+        echo "setup: arm-none-eabi-gcc or qemu-system-arm missing; run: sudo apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm" >&2
     fi
 fi
 [ -x .venv/bin/python ] || python3 -m venv .venv

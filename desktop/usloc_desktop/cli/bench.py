@@ -10,7 +10,7 @@ import sys
 HELP = "run the benchmarks (DSP on the MicroPython unix port, ...) and print the figures"
 
 PROVIDERS = ("usloc_desktop.bench.dsp:run", "usloc_desktop.bench.twin:run",
-             "usloc_desktop.bench.board:run")
+             "usloc_desktop.bench.board:run", "usloc_desktop.bench.m4:run")
 
 
 def add_arguments(p):

@@ -1,5 +1,6 @@
-"""`usloc vboard`: a virtual tag board (MicroPython unix port on a pseudo-terminal) and the
-world it measures; prints the port to give mpremote, `usloc deploy` or `usloc monitor`."""
+"""`usloc vboard`: a virtual tag board (MicroPython unix port on a pseudo-terminal; or, with
+--board m4, the tag firmware on an emulated Cortex-M4F under QEMU) and the world it measures;
+prints the port to give mpremote, `usloc deploy` or `usloc monitor`."""
 HELP = "start a virtual tag board on a pseudo-terminal, with the twin's world server"
 
 SPEED_MAX_M_S = 5.0
@@ -15,6 +16,10 @@ def add_arguments(p):
     p.add_argument("--speed", type=float, default=0.5,
                    help="robot speed along its circle, m/s (default 0.5)")
     p.add_argument("--silent", default="", help="comma-separated beacon ids that never answer")
+    p.add_argument("--board", choices=("unix", "m4"), default="unix",
+                   help="unix: the MicroPython unix port (default); m4: the tag firmware on an "
+                   "emulated Cortex-M4F (qemu-system-arm mps2-an386, -icount shift=3: 125 MIPS; "
+                   "built from MICROPY_DIR when needed)")
 
 
 def parse_ids(text):
@@ -38,13 +43,21 @@ def run(args):
     options.finite(args.speed, "--speed", 0, SPEED_MAX_M_S, "m/s", lo_open=True)
     site = options.resolve(args.site)
     path = Trajectory.around(site, speed_mm_s=args.speed * 1e3)
-    board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
-                           keep_log=False)  # runs for ever: no log of the frames served
+    if args.board == "m4":
+        from ..board import m4board
+
+        board, server = m4board.launch(site, args.seed, parse_ids(args.silent), path,
+                                       keep_log=False,
+                                       log=lambda m: print(m, file=sys.stderr, flush=True))
+        where = "emulated Cortex-M4F at %d MIPS" % m4board.MIPS
+    else:
+        board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
+                               keep_log=False)  # runs for ever: no log of the frames served
+        where = "folder %s" % board.fs_dir
     # `kill` too ends the interpreter it started (the finally below)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     print(board.device, flush=True)
-    print("vboard: folder %s, world at %s; Ctrl-C ends it" % (board.fs_dir, server.address),
-          flush=True)
+    print("vboard: %s, world at %s; Ctrl-C ends it" % (where, server.address), flush=True)
     try:
         while True:
             time.sleep(1)

@@ -1,0 +1,6 @@
+# MicroPython user C module of the emulated tag board (firmware/qemu/build.sh passes
+# USER_C_MODULES=firmware/qemu): adccap over UART1, emuradio, ramdisk, the board's hooks.
+EMUCAP_DIR := $(USERMOD_DIR)
+SRC_USERMOD_C += $(EMUCAP_DIR)/modemucap.c
+SRC_USERMOD_LIB_C += $(EMUCAP_DIR)/emucap_core.c
+CFLAGS_USERMOD += -I$(EMUCAP_DIR)
