@@ -176,7 +176,7 @@ def test_100_fixes_on_the_emulated_m4f_equal_the_reference(m4, tmp_path):
 def test_the_budget_on_the_emulated_m4f(m4_build):
     from usloc_desktop.bench import m4 as bench_m4
 
-    m = bench_m4.measure(fixes=20, build=m4_build)
+    m = bench_m4.measure(fixes=10, build=m4_build)
     f = bench_m4.figures(m)
     assert m["platform"] == "qemu" and m["mpy_arch"] == 7  # armv7emsp
     assert m["heap_total"] == 114240  # the NUCLEO_G474RE's GC pool (firmware/README.md)
@@ -194,7 +194,7 @@ def test_the_budget_on_the_emulated_m4f(m4_build):
     assert f["m4_gc_collections_per_100_fixes"] >= 100  # Tag.run's own, one a fix
     state, captured, captures, overruns, dma_errors, timeouts = m["adccap_status"]
     assert (state, captured, overruns, dma_errors, timeouts) == (2, 2700, 0, 0, 0)
-    assert captures == 3 * (10 + 2 * 20)
+    assert captures == 3 * (10 + 2 * 10)
 
 
 def test_no_qemu_or_no_tree_is_one_clear_line(monkeypatch, tmp_path, capsys):

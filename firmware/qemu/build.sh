@@ -25,7 +25,7 @@ die() {
 [ $# -eq 2 ] || die "usage: build.sh MICROPY_DIR OUT"
 MP=$1
 OUT=$2
-GET_TREE="get one: git clone https://github.com/micropython/micropython (git submodule update --init lib/littlefs is not needed: littlefs is in the tree), and pass MICROPY_DIR=<that clone>"
+GET_TREE="get one: git clone https://github.com/micropython/micropython (the qemu port needs no submodule) and pass MICROPY_DIR=<that clone>"
 [ -d "$MP" ] || die "no MicroPython tree at MICROPY_DIR=$MP; $GET_TREE"
 MP=$(cd "$MP" && pwd)
 for f in py/mkrules.mk mpy-cross/Makefile ports/qemu/Makefile ports/qemu/mcu/arm/mps2.ld \

@@ -4,3 +4,5 @@ EMUCAP_DIR := $(USERMOD_DIR)
 SRC_USERMOD_C += $(EMUCAP_DIR)/modemucap.c
 SRC_USERMOD_LIB_C += $(EMUCAP_DIR)/emucap_core.c
 CFLAGS_USERMOD += -I$(EMUCAP_DIR)
+# the project's warnings on its own files (the port's -Wall -Werror apply to all)
+$(BUILD)/%/emucap_core.o $(BUILD)/%/modemucap.o: CFLAGS += -Wextra -Wconversion -Wshadow

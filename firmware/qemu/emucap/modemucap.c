@@ -9,6 +9,13 @@
 // main.py run at each (soft) reset, the console polled for Ctrl-C while Python runs.
 #include <string.h>
 
+// The project's -Wextra -Wconversion -Wshadow (micropython.mk) check this file, not MicroPython's
+// headers, which are not written for them.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wconversion"
+#pragma GCC diagnostic ignored "-Wsign-conversion"
+#pragma GCC diagnostic ignored "-Wshadow"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
 #include "py/runtime.h"
 #include "py/binary.h"
 #include "py/mphal.h"
@@ -16,6 +23,7 @@
 #include "extmod/vfs.h"
 #include "shared/runtime/interrupt_char.h"
 #include "shared/runtime/pyexec.h"
+#pragma GCC diagnostic pop
 
 #include "emucap_core.h"
 
