@@ -16,16 +16,24 @@ import time
 
 from micropython import const
 
-from usloc import coverage, dsp, radio, records, solve
+from usloc import coverage, dsp, fuse, radio, ranging, records, solve
 from usloc import site as sitemod
 
 SCAN_AFTER_INVALID = 2  # consecutive invalid fixes that count as a lost track
 DROP_AFTER_MISSES = 3  # consecutive misses after which a tracked beacon is left out until a scan
 KEEP_FRACTION = 0.8  # keep the current beacons while their geometry is this good vs the best
 MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks arithmetic
+RANGE_VAR_MM2 = 1.0  # a settled range's variance for the filter (usloc.fuse)
+UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
+PICK_VAR_MM2 = 2.0  # the filter's predicted range is given to the tracks while this sure
+GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, its track and the filter
+#                  started again (a track that ran a period off under acceleration re-acquires)
+# a range's instant: when its burst reached the tag, or when it was triggered (the twin's frames)
+RANGE_EPOCHS = ("arrival", "trigger")
+STATUS_EVERY_US = 10000000  # a status notice (fixes, invalid, heap) every 10 s of the tag's clock
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
-            "address": 99, "realtime": False, "fixes": -1,
+            "address": 99, "realtime": False, "fixes": -1, "range_epoch": "arrival",
             "board": {"spi": 1, "cs": "PB6", "ce": "PC7", "adc": "PA0"}}
 _TEXT = const(1)  # Tag.mode bits: $USLOC sentences,
 _MARVELMIND = const(2)  # Marvelmind packets
@@ -75,24 +83,33 @@ def _merge(where, user, defaults):
 
 def load_config(path, notify):
     """tag.json merged over DEFAULTS (a partial "board" over its defaults); a missing file is
-    fine, a bad one is reported and the defaults are used."""
-    cfg = dict(DEFAULTS)
+    fine, a bad one (unreadable, not UTF-8 JSON, a directory, a wrong field) is reported and the
+    defaults are used. Read as a site file is (usloc.site.read_json)."""
     try:
-        import json
-
-        with open(path) as f:
-            user = json.load(f)
+        user = sitemod.read_json(path, path)
+    except sitemod.FileMissing:
+        return dict(DEFAULTS)
+    except Exception as e:  # a SiteError; anything else must not stop the tag either
+        notify(b"ERROR", "%s; using the defaults" % (str(e) or repr(e)))
+        return dict(DEFAULTS)
+    try:
         cfg = _merge("tag", user, DEFAULTS)
         sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
         sitemod.one_of("method", cfg["method"], solve.METHODS)
+        sitemod.one_of("range_epoch", cfg["range_epoch"], RANGE_EPOCHS)
         sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
         sitemod.number("address", cfg["address"], 0, 255)
-    except OSError:
-        pass
-    except ValueError as e:  # a SiteError, or a JSON syntax error
-        notify(b"ERROR", "%s: %s; using the defaults" % (path, e))
-        cfg = dict(DEFAULTS)
+        sitemod.number("fixes", cfg["fixes"], -1, 1 << 30)
+        _name("site", cfg["site"])
+    except Exception as e:
+        notify(b"ERROR", "%s: %s; using the defaults" % (path, str(e) or repr(e)))
+        return dict(DEFAULTS)
     return cfg
+
+
+def _name(where, v):
+    if not 0 < len(v) <= 255:
+        raise sitemod.SiteError("%s: a path of 1..255 characters" % where)
 
 
 def _unit(b, p):
@@ -148,6 +165,8 @@ class Tag:
         # that trigger as a duplicate): start anywhere
         self.trigger_seq = int.from_bytes(os.urandom(2), "little") if hasattr(os, "urandom") else 0
         self.fixes = 0
+        self.invalid_total = 0
+        self.status_at = self.hw.now_us()
         self.last = None  # last valid position
         self.invalid = 0
         self.current = []  # beacons of the last tracked fix
@@ -155,6 +174,19 @@ class Tag:
         self.dropped = []
         self.scan_from = 0
         self.scanning = False
+        # the range filter (usloc.fuse): each range at the instant its burst reached the tag
+        # ("arrival": trigger + flight; "trigger": the trigger's instant, as the twin renders)
+        self.flt = fuse.Filter(len(self.all_ids))
+        self.slot = {}
+        for j in range(len(self.all_ids)):
+            self.slot[self.all_ids[j]] = j
+        self.t_trig = [0] * m  # each range's trigger and its instant (us)
+        self.t_rng = [0] * m
+        self.flight = cfg["range_epoch"] == "arrival"
+        self.kf_state = 0  # $USKF: 0 not running, 1 running, 2 (re)started at this fix
+        self.kf_used = 0
+        self.kf_gated = 0
+        self.pred_var_q16 = 0  # the variance of _predicted_q8's arrival, (samples x 256)^2
 
     # -- output ---------------------------------------------------------------------------
     def notice(self, level, message):
@@ -172,6 +204,10 @@ class Tag:
             self.out.write(enc.text_view(enc.fix_sentence(
                 t_ms, self.seq, fix.ok, reason, settled, fix.x, fix.y, fix.z, fix.residual_mm, n,
                 self.ids, self.values, self.reasons)))
+            f = self.flt
+            self.out.write(enc.text_view(enc.kf_sentence(
+                t_ms, self.seq, self.kf_state, f.t_us, f.x, f.P, f.n, self.kf_used,
+                self.kf_gated)))
         if self.mode & _MARVELMIND:
             self.out.write(enc.binary_view(enc.mm_position(t_ms, fix.ok, fix.x, fix.y, fix.z)))
             self.out.write(enc.binary_view(enc.mm_distances(t_ms, n, self.ids, self.values,
@@ -252,19 +288,51 @@ class Tag:
         return n
 
     # -- one fix ----------------------------------------------------------------------------
-    def _trigger(self, beacon, buf):
-        radio.encode_into(self.pkt, self.site.network, beacon, self.trigger_seq)
+    def _trigger(self, k, buf):
+        radio.encode_into(self.pkt, self.site.network, self.ids[k], self.trigger_seq)
         self.trigger_seq = (self.trigger_seq + 1) & 0xFFFF
+        self.t_trig[k] = self.hw.now_us()
         self.hw.start(self.pkt, buf)
+
+    def _flight_us(self, index):
+        c = self.site.capture
+        return int(c["t0_us"] + index * c["ts_us"]) if self.flight else 0
+
+    def _predicted_q8(self, k):
+        """The filter's arrival (samples x 256) for range k if its range is sure enough, else -1
+        (the beacon's track predicts on its own); its variance in self.pred_var_q16."""
+        f = self.flt
+        if not f.running:
+            return -1
+        b = self.pos[self.ids[k]]
+        d = f.range_at(self.t_trig[k], b[0], b[1], b[2], not self.flight)
+        if self.flight:  # at the arrival: the flight of that range, once more
+            d = f.range_at(self.t_trig[k] + self._flight_us(self._index(k, d)), b[0], b[1], b[2])
+        if f.pred[1] > PICK_VAR_MM2:
+            return -1
+        i = self._index(k, d)
+        # mm^2 -> (samples x 256)^2: the index moves (index(d + 1) - index(d)) a mm
+        g = (self._index(k, d + 1.0) - i) * 256.0
+        self.pred_var_q16 = int(f.pred[1] * g * g + 0.5)
+        return int(i * 256 + 0.5) if i > 0 else -1
+
+    def _index(self, k, d):
+        cal = self.site.calibration
+        c = self.site.capture
+        off = cal["offset_mm"] + cal["beacon_offset_mm"].get(self.ids[k], 0.0)
+        return ranging.index_for_distance(d, self.site.temp_c, self.site.rh, c["t0_us"],
+                                          c["ts_us"], cal["scale"], off)
 
     def _measure(self, k, frame):
         if frame is None:
             self.reasons[k] = b"no_frame"
             return
-        r = self.tracks.detect(self.ids[k], frame)
+        pq = self._predicted_q8(k)
+        r = self.tracks.detect(self.ids[k], frame, pq, self.pred_var_q16)
         self.sure[k] = self.tracks.settled
         if r.code == dsp.ARRIVAL_OK:
             self.values[k] = self.site.distance_mm(self.ids[k], r.index)
+            self.t_rng[k] = (self.t_trig[k] + self._flight_us(r.index)) & MASK_US
             self.reasons[k] = None
         else:
             self.reasons[k] = self.tokens[r.code]
@@ -273,11 +341,11 @@ class Tag:
         n = self.choose()
         ids = self.ids
         t_ms = (self.hw.now_us() // 1000) & MASK_US
-        self._trigger(ids[0], self.bufs[0])
+        self._trigger(0, self.bufs[0])
         for k in range(n):
             frame = self.hw.wait()
             if k + 1 < n:
-                self._trigger(ids[k + 1], self.bufs[(k + 1) & 1])
+                self._trigger(k + 1, self.bufs[(k + 1) & 1])
             self._measure(k, frame)
         pts = []
         dist = []
@@ -287,11 +355,46 @@ class Tag:
                 dist.append(self.values[k])
         self.tracks.keep_only(ids, n)
         fix = solve.locate(pts, dist, self.cfg["method"], self.height)
+        self._fuse(fix, n)
         self._emit(t_ms, fix, n)
         self._track(fix, n)
         self.seq = (self.seq + 1) & 0xFFFF
         self.fixes += 1
         return fix
+
+    def _fuse(self, fix, n):
+        """Each range of this fix into the filter at its own instant; a beacon gated out
+        GATE_REPORT times in a row is reported and the filter starts again from the fix."""
+        f = self.flt
+        self.kf_used = self.kf_gated = 0
+        if f.running and f.dt_s(self.t_trig[0]) > fuse.MAX_DT_S:
+            f.running = False
+        restart = not f.running
+        for k in range(n):
+            if self.reasons[k] is not None or not f.running:
+                continue
+            b = self.pos[self.ids[k]]
+            j = self.slot[self.ids[k]]
+            var = RANGE_VAR_MM2 if self.sure[k] else UNSETTLED_VAR_MM2
+            if f.update(j, self.t_rng[k], b[0], b[1], b[2], self.values[k], var):
+                self.kf_used += 1
+            else:
+                self.kf_gated += 1
+                if f.gated_run[j] == GATE_REPORT:
+                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; its track "
+                                "and the filter restarted" % (self.ids[k], GATE_REPORT))
+                    restart = True
+                    if self.tracks.tracks[j] is not None:
+                        self.tracks.tracks[j].reset()
+        self.kf_state = 1 if f.running else 0
+        if restart and fix.ok:
+            last = 0
+            for k in range(n):
+                if self.reasons[k] is None:
+                    last = k
+            sd = 3.0 * fix.gdop if fix.gdop > 1.0 else 3.0
+            f.start(self.t_rng[last], fix.x, fix.y, fix.z, sd * sd, 1.0e6)
+            self.kf_state = 2
 
     def _track(self, fix, n):
         if self.scanning:
@@ -322,6 +425,7 @@ class Tag:
             self.last = (fix.x, fix.y, fix.z)
             self.invalid = 0
         else:
+            self.invalid_total += 1
             self.invalid += 1
             if self.invalid >= SCAN_AFTER_INVALID and self.last is not None:
                 self.last = None
@@ -331,7 +435,16 @@ class Tag:
         while fixes != 0:
             self.fix()
             gc.collect()  # here, overlapped with nothing costly: the heap use is one fix's worth
+            if (self.hw.now_us() - self.status_at) & MASK_US >= STATUS_EVERY_US:
+                self.status()
             fixes -= 1
+
+    def status(self):
+        """The periodic notice: fixes, invalid fixes and the heap in use and free (bytes, after
+        the collection that follows every fix: a steady figure shows no leak)."""
+        self.status_at = self.hw.now_us()
+        self.notice(b"INFO", "status: fixes %d, invalid %d, heap used %d, free %d"
+                    % (self.fixes, self.invalid_total, gc.mem_alloc(), gc.mem_free()))
 
 
 def make_hardware(cfg, capture, notify):
@@ -374,8 +487,9 @@ def main(config_path="tag.json"):
         try:
             site = sitemod.load(cfg["site"])
             break
-        except sitemod.SiteError as e:
-            notify(b"ERROR", str(e))  # and again every second, until a good file is deployed
+        except Exception as e:  # a SiteError; whatever else, the tag must keep saying so
+            # and again every second, until a good file is deployed
+            notify(b"ERROR", str(e) or repr(e))
             time.sleep(1)
     hw = make_hardware(cfg, site.capture, notify)
     tag = Tag(site, hw, out, cfg, enc)

@@ -42,6 +42,7 @@ def run(args):
 
     options.finite(args.speed, "--speed", 0, SPEED_MAX_M_S, "m/s", lo_open=True)
     site = options.resolve(args.site)
+    options.folder(args.dir, "--dir")
     path = Trajectory.around(site, speed_mm_s=args.speed * 1e3)
     if args.board == "m4":
         from ..board import m4board
