@@ -26,14 +26,18 @@ MASK_US = 0x3FFFFFFF  # clocks wrap at 2^30 us: small ints on the board, ticks a
 RANGE_VAR_MM2 = 1.0  # a settled range's variance for the filter (usloc.fuse)
 UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
 PICK_VAR_MM2 = 2.0  # the filter's predicted range is given to the tracks while this sure
-GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, its track and the filter
-#                  started again (a track that ran a period off under acceleration re-acquires)
+GATE_REPORT = 3  # ranges of a beacon gated out in a row: reported, the filter (and, with
+#                  period_from "filter", the beacon's track) started again
 # a range's instant: when its burst reached the tag, or when it was triggered (the twin's frames)
 RANGE_EPOCHS = ("arrival", "trigger")
+# who picks each range's 40 kHz period: the filter's predicted range while it is sure, or each
+# beacon's carrier track alone (ranges independent of the filter, for whoever fuses them)
+PERIOD_FROM = ("filter", "track")
 STATUS_EVERY_US = 10000000  # a status notice (fixes, invalid, heap) every 10 s of the tag's clock
 
 DEFAULTS = {"site": "site.json", "output": "text", "beacons_per_fix": 3, "method": "lsq",
             "address": 99, "realtime": False, "fixes": -1, "range_epoch": "arrival",
+            "period_from": "filter",
             "board": {"spi": 1, "cs": "PB6", "ce": "PC7", "adc": "PA0"}}
 _TEXT = const(1)  # Tag.mode bits: $USLOC sentences,
 _MARVELMIND = const(2)  # Marvelmind packets
@@ -97,6 +101,7 @@ def load_config(path, notify):
         sitemod.one_of("output", cfg["output"], sorted(OUTPUTS))
         sitemod.one_of("method", cfg["method"], solve.METHODS)
         sitemod.one_of("range_epoch", cfg["range_epoch"], RANGE_EPOCHS)
+        sitemod.one_of("period_from", cfg["period_from"], PERIOD_FROM)
         sitemod.number("beacons_per_fix", cfg["beacons_per_fix"], 3, records.MAX_BEACONS)
         sitemod.number("address", cfg["address"], 0, 255)
         sitemod.number("fixes", cfg["fixes"], -1, 1 << 30)
@@ -183,6 +188,7 @@ class Tag:
         self.t_trig = [0] * m  # each range's trigger and its instant (us)
         self.t_rng = [0] * m
         self.flight = cfg["range_epoch"] == "arrival"
+        self.filter_picks = cfg["period_from"] == "filter"
         self.kf_state = 0  # $USKF: 0 not running, 1 running, 2 (re)started at this fix
         self.kf_used = 0
         self.kf_gated = 0
@@ -302,7 +308,7 @@ class Tag:
         """The filter's arrival (samples x 256) for range k if its range is sure enough, else -1
         (the beacon's track predicts on its own); its variance in self.pred_var_q16."""
         f = self.flt
-        if not f.running:
+        if not (f.running and self.filter_picks):
             return -1
         b = self.pos[self.ids[k]]
         d = f.range_at(self.t_trig[k], b[0], b[1], b[2], not self.flight)
@@ -381,11 +387,15 @@ class Tag:
             else:
                 self.kf_gated += 1
                 if f.gated_run[j] == GATE_REPORT:
-                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; its track "
-                                "and the filter restarted" % (self.ids[k], GATE_REPORT))
                     restart = True
-                    if self.tracks.tracks[j] is not None:
-                        self.tracks.tracks[j].reset()
+                    # the track too when the filter picks its periods (period_from "track":
+                    # the ranges stay the tracks' own)
+                    track = self.tracks.tracks[j] if self.filter_picks else None
+                    self.notice(b"WARN", "beacon %d: %d ranges in a row gated out; %s restarted"
+                                % (self.ids[k], GATE_REPORT,
+                                   "the filter" if track is None else "its track and the filter"))
+                    if track is not None:
+                        track.reset()
         self.kf_state = 1 if f.running else 0
         if restart and fix.ok:
             last = 0

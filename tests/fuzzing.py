@@ -2,6 +2,7 @@
 seconds a suite, the same cases every run; "long" (USLOC_FUZZ=long, as tools/fuzz.py runs it)
 draws fresh cases, many more of them. `scaled(n)` is a case count for the profile: n in CI,
 USLOC_FUZZ_SCALE times n in the long one."""
+import json
 import os
 
 from hypothesis import HealthCheck, settings
@@ -25,3 +26,22 @@ def fuzz(n):
 
 def scaled(n):
     return n * SCALE
+
+
+def json_paths(d, prefix=()):
+    """Every path into a decoded JSON value: its keys and list indices, depth first."""
+    out = [prefix] if prefix else []
+    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
+    for k, v in items:
+        out += json_paths(v, prefix + (k,))
+    return out
+
+
+def replaced(d, path, value):
+    """A deep copy of the JSON value d with the item at path set to value."""
+    d = json.loads(json.dumps(d))
+    at = d
+    for k in path[:-1]:
+        at = at[k]
+    at[path[-1]] = value
+    return d

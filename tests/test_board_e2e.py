@@ -135,8 +135,10 @@ def test_100_fixes_equal_the_desktop_reference_and_the_true_positions(vboard, tm
     path = str(tmp_path / "site.json")
     calibrated_site(world_site, 4, path)
     site = sitemod.load(path)
-    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100}, log=lambda *_: None,
-                      start=False)
+    # period_from "track": the reference below picks each period from the carrier track alone
+    # (the filter's handover is checked against the CPython tag in test_drive.py)
+    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100, "period_from": "track"},
+                      log=lambda *_: None, start=False)
     got, parser = read_records(board.device, 100, start=True)
     fixes = [r for r in got if r["type"] == "fix"]
     assert [r["seq"] for r in fixes] == list(range(100))

@@ -8,7 +8,7 @@ import os
 import pytest
 from hypothesis import given, strategies as st
 
-from fuzzing import fuzz
+from fuzzing import fuzz, json_paths, replaced
 from usloc import site as sitemod
 from usloc_desktop import cli
 
@@ -117,25 +117,8 @@ def _small_campaign():
             "cloud_C1": {"usloc": [[0.0, 1.0]]}}
 
 
-def _paths(d, prefix=()):
-    out = [prefix] if prefix else []
-    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
-    for k, v in items:
-        out += _paths(v, prefix + (k,))
-    return out
-
-
-CAMPAIGN_PATHS = _paths(_small_campaign())
-SITE_PATHS = _paths(sitemod.preset("paper").to_dict())
-
-
-def _mutate(d, path, value):
-    d = json.loads(json.dumps(d))
-    at = d
-    for k in path[:-1]:
-        at = at[k]
-    at[path[-1]] = value
-    return d
+CAMPAIGN_PATHS = json_paths(_small_campaign())
+SITE_PATHS = json_paths(sitemod.preset("paper").to_dict())
 
 
 @fuzz(100)
@@ -146,14 +129,14 @@ def test_report_of_any_campaign_json(stand_ins, capsys, monkeypatch, path, value
     for name in ("coverage_circles", "std_maps", "cloud"):
         monkeypatch.setattr(figures, name, lambda *a, **k: None)
     f = stand_ins / "c.json"
-    f.write_text(json.dumps(_mutate(_small_campaign(), path, value)))
+    f.write_text(json.dumps(replaced(_small_campaign(), path, value)))
     rc, err = _run(capsys, ["report", str(f)])
     _check(rc, err, path, stand_ins)
 
 
 @fuzz(100)
 @given(data=st.one_of(st.binary(max_size=300), st.builds(
-    lambda path, value: json.dumps(_mutate(sitemod.preset("paper").to_dict(), path, value))
+    lambda path, value: json.dumps(replaced(sitemod.preset("paper").to_dict(), path, value))
     .encode(), st.sampled_from(SITE_PATHS), json_values)),
     command=st.sampled_from(["plan", "campaign", "demo", "vboard", "deploy", "monitor"]))
 def test_any_site_file_in_any_command(stand_ins, capsys, data, command):

@@ -8,7 +8,7 @@ import random
 from hypothesis import given, strategies as st
 
 from conftest import run_micropython
-from fuzzing import fuzz, scaled
+from fuzzing import fuzz, json_paths, replaced, scaled
 from usloc import site as sitemod
 
 PAPER = sitemod.preset("paper").to_dict()
@@ -23,25 +23,7 @@ json_values = st.recursive(leaves, lambda inner: st.one_of(
     max_leaves=20)
 
 
-def _paths(d, prefix=()):
-    """Every path into the site dict: keys and list indices."""
-    out = [prefix] if prefix else []
-    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
-    for k, v in items:
-        out += _paths(v, prefix + (k,))
-    return out
-
-
-PATHS = _paths(PAPER)
-
-
-def _replace(d, path, value):
-    d = json.loads(json.dumps(d))
-    at = d
-    for k in path[:-1]:
-        at = at[k]
-    at[path[-1]] = value
-    return d
+PATHS = json_paths(PAPER)
 
 
 def _outcome(d):
@@ -61,7 +43,7 @@ def _where(path):
 @fuzz(300)
 @given(path=st.sampled_from(PATHS), value=json_values)
 def test_any_field_replaced_is_a_site_or_an_error_naming_it(path, value):
-    got = _outcome(_replace(PAPER, path, value))
+    got = _outcome(replaced(PAPER, path, value))
     if isinstance(got, str):
         assert got.startswith(_where(path)), (path, value, got)
     else:  # taken: then it reads back the same
@@ -106,7 +88,7 @@ def _cases(n, seed):
     for _ in range(n):
         path = rng.choice(PATHS)
         value = rng.choice(NASTY + [rng.uniform(-1e7, 1e7), rng.randrange(-300, 300)])
-        texts.append(json.dumps(_replace(PAPER, path, value)))
+        texts.append(json.dumps(replaced(PAPER, path, value)))
     texts += ["[" * 40 + "]" * 40, '{"beacons": ' * 20, "\u00e9", '{"name": "\u00e9"}' * 3]
     return texts
 

@@ -434,7 +434,7 @@ class Out:  # the notices straight out, the fixes counted: the heap is the tag's
     def write(self, b):
         if b[1] == 85 and b[3] == 84:  # $USTXT
             sys.stdout.buffer.write(b)
-        else:
+        elif b[3] == 76:  # $USLOC ($USKF follows each)
             self.fixes += 1
 
 o = Out()

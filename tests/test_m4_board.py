@@ -155,8 +155,10 @@ def test_100_fixes_on_the_emulated_m4f_equal_the_reference(m4, tmp_path):
     calibrated_site(world_site, 4, path)
     site = sitemod.load(path)
     logs = []
-    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100}, log=logs.append,
-                      start=False)
+    # period_from "track": each range's period from its carrier track alone, as the reference
+    # below picks it (the filter's prediction runs on the board's own clock)
+    deploy_mod.deploy(board.device, path, tag_options={"fixes": 100, "period_from": "track"},
+                      log=logs.append, start=False)
     assert logs[0].startswith("deploy: usloc and the tag are frozen")  # site.json, tag.json only
     got, parser = read_records(board.device, 100, start=True, timeout_s=240)
     fixes = [r for r in got if r["type"] == "fix"]

@@ -157,11 +157,12 @@ def test_a_bad_tag_json_reads_like_a_bad_site_and_gives_the_defaults(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps({"address": 300, "fixes": 5}))
     (tmp_path / "c.json").write_text(json.dumps({"fixes": 5, "board": {"cs": "PA4"}}))
     (tmp_path / "d.json").write_text(json.dumps({"range_epoch": "trigerr"}))
+    (tmp_path / "e.json").write_text(json.dumps({"period_from": "kf"}))
     out = run_micropython("""
 import sys
 sys.path.append(%r)
 import tag
-for name in ("a", "b", "c", "d"):
+for name in ("a", "b", "c", "d", "e"):
     cfg = tag.load_config(%r + "/" + name + ".json", lambda level, m: print(level.decode(), m))
     print(cfg == tag.DEFAULTS, cfg["fixes"], cfg["board"]["cs"])
 """ % (os.path.join(ROOT, "device"), str(tmp_path)))
@@ -175,4 +176,6 @@ for name in ("a", "b", "c", "d"):
         "False 5 PA4",
         "ERROR %s/d.json: range_epoch: one of arrival, trigger, got 'trigerr'; using the "
         "defaults" % p,
+        "True -1 PB6",
+        "ERROR %s/e.json: period_from: one of filter, track, got 'kf'; using the defaults" % p,
         "True -1 PB6"]
