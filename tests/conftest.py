@@ -39,3 +39,21 @@ def run_micropython(code, timeout=120):
         pytest.fail("micropython failed (%d):\n%s\n%s"
                     % (p.returncode, p.stdout[-2000:], p.stderr[-2000:]))
     return p.stdout
+
+
+def started_boards(launch):
+    """A fixture body: yields start(site, **kw) -> (board, server) calling launch(site, n, **kw)
+    (n: boards started so far); afterwards every board and server started is closed and no
+    interpreter or QEMU is left running."""
+    started = []
+
+    def start(site, **kw):
+        board, server = launch(site, len(started), **kw)
+        started.append((board, server))
+        return board, server
+
+    yield start
+    for board, server in started:
+        board.close()
+        server.close()
+        assert board.proc.poll() is not None

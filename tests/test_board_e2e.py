@@ -14,6 +14,8 @@ from usloc_desktop.board import deploy as deploy_mod
 from usloc_desktop.board import stream
 from usloc_desktop.board.vboard import launch
 
+from conftest import started_boards
+
 
 def read_records(port, count, kinds=("fix",), timeout_s=30.0, parser=None, start=False):
     """Records of the given kinds from the port until `count` of them, or the timeout.
@@ -32,19 +34,9 @@ def read_records(port, count, kinds=("fix",), timeout_s=30.0, parser=None, start
 
 @pytest.fixture
 def vboard(tmp_path):
-    """launch(site, **kw) -> (board, server); every board and server started is closed after."""
-    started = []
-
-    def start(site, **kw):
-        board, server = launch(site, str(tmp_path / ("board%d" % len(started))), **kw)
-        started.append((board, server))
-        return board, server
-
-    yield start
-    for board, server in started:
-        board.close()
-        server.close()
-        assert board.proc.poll() is not None  # no interpreter left behind
+    """launch(site, **kw) -> (board, server), each in a folder of its own; closed after."""
+    yield from started_boards(lambda site, n, **kw: launch(site, str(tmp_path / ("board%d" % n)),
+                                                           **kw))
 
 
 def test_world_server_close_ends_its_threads_and_connections():

@@ -35,7 +35,7 @@ from usloc import site as sitemod
 from usloc_desktop.board import deploy as deploy_mod
 from usloc_desktop.board import m4board, stream
 
-from conftest import ROOT
+from conftest import ROOT, started_boards
 from test_board_e2e import read_records
 
 U = 2.0 ** -24
@@ -66,18 +66,8 @@ def m4_build(tmp_path_factory):
 
 @pytest.fixture
 def m4(m4_build):
-    started = []
-
-    def start(site, **kw):
-        board, server = m4board.launch(site, build=m4_build, **kw)
-        started.append((board, server))
-        return board, server
-
-    yield start
-    for board, server in started:
-        board.close()
-        server.close()
-        assert board.proc.poll() is not None  # no QEMU left behind
+    """launch(site, **kw) -> (board, server) on the emulated M4F; closed after."""
+    yield from started_boards(lambda site, n, **kw: m4board.launch(site, build=m4_build, **kw))
 
 
 def f32_locate(pts, dist, height):
