@@ -30,11 +30,13 @@ RANGE_VAR_MM2 = 1.0  # a settled range's variance for the filter (usloc.fuse)
 UNSETTLED_VAR_MM2 = 9.0  # a range whose period is not yet sure
 # the filter's predicted range is given to the tracks (which weigh it by its variance against
 # each frame's coarse estimate) while it runs and its variance is under PICK_VAR_MM2 (beyond, the
-# coarse estimate decides anyway; and the variance in (samples x 256)^2, shifted by 8, stays a
-# small int). The variance handed over is the filter's times its innovations' running mean
-# y^2 / s (usloc.fuse's nis: the ratio of the errors to the variance, measured; under 1 at
-# speed, the filter's q then overstating them 2-3 times; over 1 at a turn's or a start's entry)
+# coarse estimate decides anyway). The variance handed over is usloc.fuse's pick_var: the
+# filter's times its innovations' running mean y^2 / s (nis: under 1 at speed, where q overstates
+# the errors 2-3 times; over 1 at a turn's or a start's entry), plus what a start or a stop the
+# filter has not yet taken up puts on the range, and that beacon's last innovation's excess; at
+# most PICK_HANDED_MM2 (the coarse estimate decides; the most nis alone handed, 64 x 10.83)
 PICK_VAR_MM2 = 64.0
+PICK_HANDED_MM2 = 700.0
 # how a range's period was picked (Tag.pick): clear of the boundary between two periods; within
 # 1/AMBIGUOUS of a period of it (Track.margin_q8), fused with AMBIGUOUS_VAR_MM2 ((P/2)^2: either
 # period), so that a slip fused does not move the prediction that picks the next periods; or
@@ -457,10 +459,11 @@ class Tag:
             d = f.range_at(self.t_trig[k] + self._flight_us(self._index(k, d)), b[0], b[1], b[2])
         if f.pred[1] > PICK_VAR_MM2:
             return -1
+        v = f.pick_var(self.slot[self.ids[k]])
         i = self._index(k, d)
         # mm^2 -> (samples x 256)^2: the index moves (index(d + 1) - index(d)) a mm
         g = (self._index(k, d + 1.0) - i) * 256.0
-        self.pred_var_q16 = int(f.pred[1] * f.nis[0] * g * g + 0.5)
+        self.pred_var_q16 = int((v if v < PICK_HANDED_MM2 else PICK_HANDED_MM2) * g * g + 0.5)
         return int(i * 256 + 0.5) if i > 0 else -1
 
     def _index(self, k, d):

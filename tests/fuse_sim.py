@@ -57,6 +57,7 @@ class Reference:
         self.x = np.zeros(self.n)
         self.P = np.zeros((self.n, self.n))
         self.t_us = 0
+        self.excess = {}  # per slot: the last y^2 - S, if > 0
 
     def start(self, t_us, xyz, pos_var, vel_var, acc_var=4.0e6, moving=False):
         self.nis = self.gate  # adaptive: q_max at a start
@@ -67,17 +68,29 @@ class Reference:
         self.P = np.diag(([pos_var] * 3 + [vel_var] * 3 + [acc_var] * 3)[:self.n])
         self.t_us = t_us
 
-    def update(self, t_us, b, d, var, gate=True):
+    def _predicted(self, t_us, b):
         dt = ((t_us - self.t_us) & 0x3FFFFFFF) * 1e-6
-        self.t_us = t_us
         F = transition(dt, self.order)
-        self.x = F @ self.x
-        self.P = F @ self.P @ F.T + process_q(*self.q, dt, self.order)
-        diff = self.x[:3] - np.asarray(b)
+        x = F @ self.x
+        P = F @ self.P @ F.T + process_q(*self.q, dt, self.order)
+        diff = x[:3] - np.asarray(b)
         r = np.linalg.norm(diff)
-        H = np.concatenate([diff / r, np.zeros(self.n - 3)])[None, :]
+        return x, P, r, np.concatenate([diff / r, np.zeros(self.n - 3)])[None, :]
+
+    def pick_var(self, t_us, b, j, step_k, step_cap, gain):
+        """The variance to pick a period by: the predicted range's h P- h^T times the mean
+        y^2 / S, plus c (step_cap + gain excess[j]), c = min(1, step_k q^(-2/3) / step_cap)."""
+        _x, P, _r, H = self._predicted(t_us, b)
+        c = min(1.0, step_k * self.q[0] ** (-2.0 / 3.0) / step_cap)
+        return float((H @ P @ H.T)[0, 0]) * self.nis + c * (step_cap
+                                                            + gain * self.excess.get(j, 0.0))
+
+    def update(self, t_us, b, d, var, gate=True, j=0):
+        self.x, self.P, r, H = self._predicted(t_us, b)
+        self.t_us = t_us
         S = float((H @ self.P @ H.T)[0, 0]) + var
         y = d - r
+        self.excess[j] = y * y - S if y * y > S else 0.0
         if self.q_max > self.q_min:
             self._adapt(y * y / S)
         nis = y * y / S
@@ -151,3 +164,24 @@ def line(n, speed_mm_s, start=(-300.0, 500.0), z=2720.0, slot_us=SLOT_US):
     return [((k + 1) * slot_us, np.array([start[0] + speed_mm_s * (k + 1) * slot_us * 1e-6,
                                           start[1], z, speed_mm_s, 0.0, 0.0]))
             for k in range(n)]
+
+
+def start_stop(stand_s=1.0, accel_mm_s2=2000.0, ramp_s=0.5, rest_s=1.0, start=(900.0, 500.0),
+               z=2720.0, slot_us=SLOT_US):
+    """A robot standing stand_s, then along x at accel for ramp_s and braking at accel to rest
+    (a start and a stop, 2 m/s^2 steps), resting rest_s: (t_us, (x, y, z)) rows, one a slot."""
+    d = 0.5 * accel_mm_s2 * ramp_s * ramp_s
+    out = []
+    for k in range(int((stand_s + 2 * ramp_s + rest_s) / (slot_us * 1e-6))):
+        t = (k + 1) * slot_us
+        u = t * 1e-6 - stand_s
+        if u <= 0.0:
+            x = 0.0
+        elif u < ramp_s:
+            x = 0.5 * accel_mm_s2 * u * u
+        elif u < 2 * ramp_s:
+            x = 2 * d - 0.5 * accel_mm_s2 * (2 * ramp_s - u) ** 2
+        else:
+            x = 2 * d
+        out.append((t, (start[0] + x, start[1], z)))
+    return out

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import run_micropython
-from fuse_sim import Reference, circle, line, random_walk, ranges
+from fuse_sim import PAPER, Reference, circle, line, random_walk, ranges, start_stop
 from usloc import fuse
 
 Q_XY, Q_Z = 2.5e5, 1.0e3  # order 2 (white acceleration, mm^2/s^3)
@@ -144,7 +144,12 @@ def test_the_tags_options_equal_the_numpy_reference():
             f.start(rows[k - 1][1], x + 10.0, y, z, 100.0, 1.0e4, fuse.ACC_VAR, True)
             ref.start(rows[k - 1][1], (x + 10.0, y, z), 100.0, 1.0e4, fuse.ACC_VAR, True)
             assert f.x[3] == vx != 0.0
-        assert f.update(j, t, *b, d, SIGMA ** 2, gate) == ref.update(t, b, d, SIGMA ** 2, gate), k
+        f.range_at(t, *b)  # the variance a track is handed to pick this range's period by
+        assert f.pick_var(j) == pytest.approx(ref.pick_var(t, b, j, fuse._STEP_K,
+                                                           fuse.STEP_CAP_MM2, fuse.EXCESS_GAIN),
+                                              rel=1e-9), k
+        assert f.update(j, t, *b, d, SIGMA ** 2, gate) == \
+            ref.update(t, b, d, SIGMA ** 2, gate, j), k
         soft += fuse.SOFT_NIS < f.last[1] <= fuse.GATE_CHI2 and gate
         assert f.q_xy[0] == pytest.approx(ref.q[0], rel=1e-9), k
         assert np.max(np.abs(np.array(f.x) - ref.x) / np.sqrt(np.diag(ref.P))) < 1e-9, k
@@ -174,6 +179,42 @@ def test_soft_updates_keep_a_slip_from_throwing_the_filter_off():
         err[soft] = (float(np.sqrt(np.mean(np.square(e)))), max(e))
     plain, soft = err[0.0], err[fuse.SOFT_NIS]
     assert soft[0] < 0.8 * plain[0] and soft[1] < 0.8 * plain[1], err
+
+
+PERIOD_MM = 8.575  # one 40 kHz period in air
+
+
+def picked_slips(seed, handed, coarse_sd=1.5, coarse_var=6.0):
+    """A start and a stop at 2 m/s^2 (fuse_sim.start_stop), each range's period picked as a
+    carrier track picks it (usloc.track: the period nearest the prediction + w (coarse -
+    prediction), w = V / (V + coarse_var), V the variance handed over, handed(f, j)) and fused as
+    the tag fuses it, slips and all: the ranges a period off."""
+    rng = np.random.default_rng(seed)
+    f = fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX,
+                    soft_nis=fuse.SOFT_NIS)
+    f.start(0, 900.0, 500.0, 2720.0, 9.0, 1.0e6)
+    slips = 0
+    for k, (t, p) in enumerate(start_stop()):
+        j = k % 3
+        true = math.dist(p, PAPER[j])
+        pred = f.range_at(t, *PAPER[j])
+        v = handed(f, j)
+        w = v / (v + coarse_var)
+        point = pred + w * (true + rng.normal(0.0, coarse_sd) - pred)
+        n = round((point - true) / PERIOD_MM)
+        slips += n != 0
+        f.update(j, t, *PAPER[j], true + n * PERIOD_MM + rng.normal(0.0, 0.7), SIGMA ** 2)
+    return slips
+
+
+def test_a_start_and_a_stop_keep_their_periods():
+    # handed pick_var (the prediction's variance times nis, plus what a 2 m/s^2 step the filter
+    # has not taken up does, and the slot's last innovation's excess) against the prediction's
+    # variance times nis alone (session 5's tag: 53-161 slips on the twin's stop-and-go at
+    # 2 m/s): over 40 runs 8 slips against 33
+    new = sum(picked_slips(s, lambda f, j: f.pick_var(j)) for s in range(40))
+    old = sum(picked_slips(s, lambda f, j: f.pred[1] * f.nis[0]) for s in range(40))
+    assert new <= 10 and old >= 25, (new, old)
 
 
 @pytest.mark.parametrize("order, q", ORDERS)

@@ -39,6 +39,7 @@ Time is the tag's microsecond clock (ints, wrapping at 2^30).
     ok = f.update(j, t_us, bx, by, bz, d_mm, var_mm2)  # one range of beacon slot j
     f.x[0..n-1], f.P[i * f.n + j], f.t_us             # state at the last update's instant
     f.last[0], f.last[1]                              # its innovation y (mm) and y^2 / s
+    f.range_at(t_us, bx, by, bz); f.pick_var(j)       # a range predicted, its variance to pick by
     f.nis[0], f.q_xy[0]                               # mean y^2 / s, the q in use"""
 from array import array
 
@@ -64,6 +65,20 @@ Q_XY_CV = 1.0e5  # the white acceleration of an order-2 filter (usloc drive's co
 ACC_VAR = 4.0e6  # a start's acceleration variance, (mm/s^2)^2: (2 m/s^2)^2
 SOFT_NIS = 4.0  # the tag's soft_nis: y^2 / s (2 sigma) from which a range's weight falls
 MAX_DT_S = 1.0  # a longer gap than this is no prediction: start again
+# pick_var: what the model leaves out of a predicted range, for picking its 40 kHz period. A step
+# of STEP_MM_S2 in acceleration (a start, a stop) is taken up within ~1 / w, w^6 = q / (R dt) the
+# filter's bandwidth (R = 1 mm^2 a range every dt = one slot, 13.744 ms): meanwhile the prediction
+# is off by up to STEP / w^2, RANGE_XY of that along a range (the horizontal part of a range's
+# direction, 0.3-0.55 on the paper's site): variance _STEP_K q^(-2/3) (q 1e6, braking at 0.3 m/s:
+# 3.7 mm^2; q 1e8, at 2 m/s: 0.17), at most STEP_CAP_MM2 (standing, q 1e4: 79; the tracks' coarse
+# estimates then decide, 1.2 mm rms there). And a step under way: its innovations grow as t^2,
+# so the excess of a slot's last innovation over its variance (y^2 - s, mm^2), EXCESS_GAIN times,
+# scaled as the step's (a fast filter has taken it up by the slot's next range)
+STEP_MM_S2 = 2000.0
+RANGE_XY = 0.4
+_STEP_K = (RANGE_XY * STEP_MM_S2) ** 2 * 0.013744 ** (2.0 / 3.0)
+STEP_CAP_MM2 = 4.0
+EXCESS_GAIN = 6.0
 _MIN_VAR = 1e-6  # floor of a diagonal entry after an update (float32 rounding)
 
 
@@ -88,6 +103,7 @@ class Filter:
         self._ph = array(typecode, [0.0] * n)  # P h^T
         self._c = array(typecode, [1.0, 0.0, 0.0])  # F's coefficients: 1, dt, dt^2 / 2
         self.gated_run = array("H", [0] * slots)  # consecutive gated ranges per slot
+        self.excess = array(typecode, [0.0] * slots)  # per slot: its last y^2 - s, if > 0 (mm^2)
         self.gated = 0  # ranges gated since start()
         self.accepted = 0
         self.t_us = 0
@@ -259,6 +275,17 @@ class Filter:
             * dt ** k / f
         return r
 
+    def pick_var(self, j):
+        """The variance (mm^2) to pick the period of slot j's range by range_at's prediction
+        (called just before, with its variance): that variance times nis[0] (the innovations'
+        measured ratio to theirs), plus an acceleration step's, c STEP_CAP_MM2 with
+        c = min(1, _STEP_K q^(-2/3) / STEP_CAP_MM2), and c EXCESS_GAIN times the excess of slot j's
+        last innovation."""
+        c = _STEP_K * self.q_xy[0] ** (-2.0 / 3.0) / STEP_CAP_MM2
+        if c > 1.0:
+            c = 1.0
+        return self.pred[1] * self.nis[0] + c * (STEP_CAP_MM2 + EXCESS_GAIN * self.excess[j])
+
     def update(self, j, t_us, bx, by, bz, d_mm, var_mm2, gate=True):
         """Range d_mm (variance var_mm2) of the beacon at (bx, by, bz) in slot j, reaching the tag
         at t_us: predict to t_us, gate (unless not gate: a range known right that the state is
@@ -285,6 +312,7 @@ class Filter:
         last[0] = y
         nis = y * y / sv
         last[1] = nis
+        self.excess[j] = y * y - sv if nis > 1.0 else 0.0  # (pick_var), a gated range's too
         # nis: the running mean of y^2 / s (a gated range's at the gate), weight NIS_GAIN:
         # about 1 while the model holds
         g = self.gate_chi2
