@@ -359,7 +359,9 @@ def go(f, rows):
 
 acc = go(f, rows)
 n = f.n
-print(acc, struct.pack("<%%dd" %% n, *f.x).hex(), struct.pack("<%%dd" %% (n * n), *f.P).hex())
+f.range_at(f.t_us + 13744, 900.0, 1500.0, 0.0)
+pv = struct.pack("<3d", f.pick_var(0), f.pick_var(1), f.pick_var(2)).hex()
+print(acc, struct.pack("<%%dd" %% n, *f.x).hex(), struct.pack("<%%dd" %% (n * n), *f.P).hex(), pv)
 
 def heap(f, rows):  # in a function: a module-level loop would grow the globals dict
     f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e6)
@@ -390,12 +392,14 @@ def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q, q
     path = tmp_path / "ranges.txt"
     path.write_text("".join("%d %d %r %r %r %r\n" % (j, t, *b, d) for j, t, b, d in rows))
     out = run_micropython(MP_RUN % (str(path), q, Q_Z, order, q_max, soft)).split("\n")
-    acc, xh, ph = out[0].split()
+    acc, xh, ph, pv = out[0].split()
     f = fuse.Filter(3, q, Q_Z, typecode="d", order=order, q_max=q_max, soft_nis=soft)
     want = sum(run(rows, f, (900.0, 500.0, 2720.0)))
     assert int(acc) == want and want >= 395
     assert xh == struct.pack("<%dd" % f.n, *f.x).hex()
     assert ph == struct.pack("<%dd" % (f.n * f.n), *f.P).hex()
+    f.range_at(f.t_us + 13744, 900.0, 1500.0, 0.0)  # and the variance a track is handed
+    assert pv == struct.pack("<3d", f.pick_var(0), f.pick_var(1), f.pick_var(2)).hex()
     gross, net = (int(v) for v in out[1].split())
     # net: nothing an update makes outlives it; gross: the boxed float temporaries (a 32 B GC
     # block each on the 64-bit unix port, 16 B on the STM32), reported here
