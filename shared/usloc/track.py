@@ -222,8 +222,10 @@ class Track:
         w = (iv << 8) // (iv + self.var_q8 + 1)
         per = self.period_q8
         d = c - self.amb_q8 - pred
-        if d * d > 16 * (iv + self.var_q8):
-            w = 0  # beyond 4 sigma of both: a coarse estimate astray (5-8 mm), not weighed
+        if d * d > 16 * (iv + self.var_q8) and -per < d < per:
+            # beyond 4 sigma of both but within a period: a coarse estimate astray (5-8 mm),
+            # not weighed (a period or more: the prediction's slip, which the coarse corrects)
+            w = 0
         point = pred + ((d * w) >> 8)
         idx = pick_q8(fine_q8, point, per)
         # the pick's margin: how far the point is from the period boundary (P/2 from idx)
