@@ -89,12 +89,14 @@ def test_a_wrong_lock_is_moved_back():
 
 
 def test_a_jolt_is_caught_by_the_coarse_estimates():
-    # the tag jolts for good. 4 samples (5.5 mm): the pick nearest the prediction alone would
-    # land a period short, but the prediction is pulled towards the steady coarse estimates
-    # (0.25 sample noise here) and no arrival is wrong. 10 samples (14 mm): one is, a whole
-    # period off at 4 sigma, held out; the second such is a slip, and the track moves at once
-    # (the mean alone would take ~20 arrivals)
-    for jolt, wrong in ((4, 0), (10, 1)):
+    # the tag jolts for good. 4 samples (5.5 mm): the pick nearest the prediction lands a
+    # period short, and the steady coarse estimate (0.25 sample noise here) does not pull it:
+    # over 4 sigma of both yet within a period, it is taken as a coarse estimate astray (2-3 %
+    # of them in motion, 5-8 mm; a robot does not jump 5 mm in one trigger). 10 samples
+    # (14 mm): the coarse pulls the pick, a whole period off at 4 sigma, held out. Either way
+    # the second such is a slip, and the track moves at once (the mean alone would take ~20
+    # arrivals)
+    for jolt, wrong in ((4, 1), (10, 1)):
         truth = np.where(np.arange(120) < 60, 300000, 300000 + jolt * 256)
         trk = track.Track(PER, OFF)
         err = run(truth, 64, seed=6, track_=trk)

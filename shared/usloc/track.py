@@ -173,13 +173,10 @@ class Track:
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 1
         # Welford's running mean and variance of e, n = count (capped at settle: from then on
-        # an exponential average): amb = amb + e / n, var = var + (e (e - e / n) - var) / n;
-        # var of e less its whole periods (the coarse estimates' own scatter: picks a period
-        # off must not inflate it, or they hide from the checks above)
+        # an exponential average): amb = amb + e / n, var = var + (e (e - e / n) - var) / n
         if self.count < self.settle:
             self.count += 1
         self.amb_q8 += e // self.count
-        e -= ((e + (per >> 1)) // per) * per
         self.var_q8 += (e * (e - e // self.count) - self.var_q8) // self.count
         # invariant |amb| <= P/2: a mean beyond it puts the track one period off; move the
         # track and this arrival by P
