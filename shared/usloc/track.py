@@ -219,9 +219,10 @@ class Track:
         w = (iv << 8) // (iv + self.var_q8 + 1)
         per = self.period_q8
         d = c - self.amb_q8 - pred
-        if d * d > 16 * (iv + self.var_q8) and -per < d < per:
-            # beyond 4 sigma of both but within a period: a coarse estimate astray (5-8 mm),
-            # not weighed (a period or more: the prediction's slip, which the coarse corrects)
+        if d * d > 16 * (iv + self.var_q8) and 8 * abs(d) < 7 * per:
+            # beyond 4 sigma of both but within 7/8 of a period: a coarse estimate astray
+            # (5-8 mm), not weighed (about a period or more: the prediction's slip, which the
+            # coarse estimate corrects)
             w = 0
         point = pred + ((d * w) >> 8)
         idx = pick_q8(fine_q8, point, per)
