@@ -72,11 +72,7 @@ class Track:
         car = self._car
         per = self.period_q8
         s = _slope(a, n)
-        still = True  # every phase onset within P/4 of the first (mod P): no sign of motion
-        for t in range(1, n):
-            if abs(pick_q8(car[t], car[0], per) - car[0]) > per >> 2:
-                still = False
-        if still and n > 2:
+        if n > 2:
             mean = 0
             for t in range(n):
                 mean += a[t]
@@ -89,7 +85,9 @@ class Track:
             # var(slope) = ss / (n - 2) * 4 / den; the division first keeps small ints
             if s * s <= 36 * (ss // ((n - 2) * den)):
                 s = 0
-        elif still:
+        elif n < 2 or abs(pick_q8(car[1], car[0], per) - car[0]) <= per >> 2:
+            # 2 arrivals, no slope to test: the coarse step is kept only if the second phase
+            # onset moved over P/4 from the first (mod P); a standing tag's does not
             s = 0
         k = car[0]
         tot = a[0] - k
