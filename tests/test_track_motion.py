@@ -38,6 +38,17 @@ def test_a_start_in_motion_takes_the_second_arrival_on_its_period():
     assert wrong.sum() <= 0.02 * starts * 8, wrong
 
 
+def test_a_moving_second_arrival_is_on_its_own_coarse_estimates_period():
+    # moving 0.6 P a trigger, the two coarse estimates 0.3 P and -0.4 P off: their step is
+    # 0.7 P short, so the second phase unwrapped along it lands a period off, and the mean of
+    # the two residuals (0.45 P) does not bring it back; the period nearest its own coarse
+    # estimate (0.4 P off) is right
+    s0, s1 = 300000, 300000 + int(0.6 * PER)
+    trk = track.Track(PER, OFF)
+    assert trk.step(True, s0 % PER, s0 - OFF + int(0.3 * PER)) == s0
+    assert trk.step(True, s1 % PER, s1 - OFF - int(0.4 * PER)) == s1
+
+
 def test_a_standing_start_does_not_take_the_coarse_step():
     # standing, coarse noise 4 samples (the beam edge): the phases do not move, so two coarse
     # estimates' difference (0.9 P rms) is not taken as motion: the second arrival is on the

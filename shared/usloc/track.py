@@ -72,6 +72,7 @@ class Track:
         car = self._car
         per = self.period_q8
         s = _slope(a, n)
+        own = False
         if n > 2:
             mean = 0
             for t in range(n):
@@ -89,6 +90,8 @@ class Track:
             # 2 arrivals, no slope to test: the coarse step is kept only if the second phase
             # onset moved over P/4 from the first (mod P); a standing tag's does not
             s = 0
+        else:
+            own = True
         k = car[0]
         tot = a[0] - k
         for t in range(1, n):
@@ -103,7 +106,8 @@ class Track:
         self.var_q8 = ss // (n - 1) if n > 1 else 0
         move = ((amb + (per >> 1)) // per) * per
         self.amb_q8 = amb - move
-        return k + move
+        # moving, 2 arrivals: this one on the period nearest its own coarse estimate
+        return pick_q8(k, a[1], per) if own else k + move
 
     def step(self, ok, fine_q8, coarse_q8, pred_q8=-1, pred_var_q16=0):
         """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
