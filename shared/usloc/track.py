@@ -72,6 +72,7 @@ class Track:
         car = self._car
         per = self.period_q8
         s = _slope(a, n)
+        own = False
         if n > 2:
             mean = 0
             for t in range(n):
@@ -85,8 +86,12 @@ class Track:
             # var(slope) = ss / (n - 2) * 4 / den; the division first keeps small ints
             if s * s <= 36 * (ss // ((n - 2) * den)):
                 s = 0
-        else:
+        elif n < 2 or abs(pick_q8(car[1], car[0], per) - car[0]) <= per >> 2:
+            # 2 arrivals, no slope to test: the coarse step is kept only if the second phase
+            # onset moved over P/4 from the first (mod P); a standing tag's does not
             s = 0
+        else:
+            own = True
         k = car[0]
         tot = a[0] - k
         for t in range(1, n):
@@ -101,7 +106,8 @@ class Track:
         self.var_q8 = ss // (n - 1) if n > 1 else 0
         move = ((amb + (per >> 1)) // per) * per
         self.amb_q8 = amb - move
-        return k + move
+        # moving, 2 arrivals: this one on the period nearest its own coarse estimate
+        return pick_q8(k, a[1], per) if own else k + move
 
     def step(self, ok, fine_q8, coarse_q8, pred_q8=-1, pred_var_q16=0):
         """One trigger's arrival, as Detector.detect(frame, tracked=True) gives it: its ok flag,
@@ -215,6 +221,11 @@ class Track:
         w = (iv << 8) // (iv + self.var_q8 + 1)
         per = self.period_q8
         d = c - self.amb_q8 - pred
+        if d * d > 16 * (iv + self.var_q8) and 8 * abs(d) < 7 * per:
+            # beyond 4 sigma of both but within 7/8 of a period: a coarse estimate astray
+            # (5-8 mm), not weighed (about a period or more: the prediction's slip, which the
+            # coarse estimate corrects)
+            w = 0
         point = pred + ((d * w) >> 8)
         idx = pick_q8(fine_q8, point, per)
         # the pick's margin: how far the point is from the period boundary (P/2 from idx)
