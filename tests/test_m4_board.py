@@ -408,6 +408,49 @@ def test_choosing_among_many_beacons_allocates_nothing_on_the_m4f(m4, tmp_path):
     assert int(line[1]) == 0
 
 
+PICK_PROBE = """import gc
+from usloc import track
+
+PER = 1600
+trk = track.Track(PER, 560)
+for k in range(40):
+    trk.step(True, 300000 %% PER, 300000 - 560 + (k %% 5 - 2) * 200)
+vs = %r
+picks = [0] * 60
+a = 0  # a new global grows the module's dict: not in the measurement
+gc.collect()
+a = gc.mem_alloc()
+for k in range(60):
+    picks[k] = trk.step(True, 300000 %% PER, 300000 - 560 + (k %% 7 - 3) * 150,
+                        300000 + (k %% 3 - 1) * 1000, vs[k %% 6])
+print("P", gc.mem_alloc() - a, " ".join(str(i) for i in picks))
+"""
+# the outside prediction's variance (samples x 256)^2 as the tag hands it: 0 to its cap of
+# 700 mm^2 (device/tag.py PICK_HANDED_MM2, ~186 (samples x 256) a mm)
+PICK_VARS = (0, 100000, 1000000, 4200000, 10000000, 24400000)
+
+
+def test_weighing_a_wide_outside_prediction_allocates_nothing_on_the_m4f(m4, tmp_path):
+    """usloc.track weighs the tag's handed variance up to its cap in 31-bit small ints: a locked
+    track's steps allocate nothing on the board's heap, and pick as CPython does."""
+    from usloc import track
+
+    (tmp_path / "probe.py").write_text(PICK_PROBE % (PICK_VARS,))
+    board, _server = m4(sitemod.preset("paper"), seed=5, keep_log=False)
+    p = subprocess.run([deploy_mod.tool("mpremote"), "connect", board.device, "run", "probe.py"],
+                       cwd=str(tmp_path), capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-500:]
+    [line] = [ln.split() for ln in p.stdout.splitlines() if ln.startswith("P ")]
+    per = 1600
+    trk = track.Track(per, 560)
+    for k in range(40):
+        trk.step(True, 300000 % per, 300000 - 560 + (k % 5 - 2) * 200)
+    want = [str(trk.step(True, 300000 % per, 300000 - 560 + (k % 7 - 3) * 150,
+                         300000 + (k % 3 - 1) * 1000, PICK_VARS[k % 6])) for k in range(60)]
+    assert line[2:] == want and len(set(want)) >= 2
+    assert int(line[1]) == 0
+
+
 def test_the_main_job_runs_on_the_emulated_m4f(m4_build, monkeypatch, tmp_path, capsys):
     # usloc monitor --board m4: the emulated board started, the site calibrated in the twin and
     # deployed, its fixes logged; everything closed after

@@ -218,7 +218,10 @@ class Track:
         if pred_q8 >= 0:
             pred = pred_q8
             iv = pred_var_q16
-        w = (iv << 8) // (iv + self.var_q8 + 1)
+        t = iv + self.var_q8 + 1
+        # w = 256 iv / t: iv << 8 is a small int (31 bits on the board) below 2^22, beyond it
+        # t >> 8 keeps 14 bits of t (the tag hands up to 700 mm^2, ~2.4e7)
+        w = (iv << 8) // t if iv < 0x400000 else iv // (t >> 8)
         per = self.period_q8
         d = c - self.amb_q8 - pred
         if d * d > 16 * (iv + self.var_q8) and 8 * abs(d) < 7 * per:
