@@ -224,7 +224,7 @@ class Track:
         w = (iv << 8) // t if iv < 0x400000 else iv // (t >> 8)
         per = self.period_q8
         d = c - self.amb_q8 - pred
-        if d * d > 16 * (iv + self.var_q8) and 8 * abs(d) < 7 * per:
+        if d * d > 16 * t and 8 * abs(d) < 7 * per:
             # beyond 4 sigma of both but within 7/8 of a period: a coarse estimate astray
             # (5-8 mm), not weighed (about a period or more: the prediction's slip, which the
             # coarse estimate corrects)
