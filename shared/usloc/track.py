@@ -174,12 +174,7 @@ class Track:
         # alpha-beta update, alpha = beta = 1/2: x = x- + r / 2, v = v + r / 2
         self.pos_q8 = pred + (r >> 1)
         self.vel_q8 += r >> 1
-        # Welford's running mean and variance of e, n = count (capped at settle: from then on
-        # an exponential average): amb = amb + e / n, var = var + (e (e - e / n) - var) / n
-        if self.count < self.settle:
-            self.count += 1
-        self.amb_q8 += e // self.count
-        self.var_q8 += (e * (e - e // self.count) - self.var_q8) // self.count
+        self._learn(e)
         # invariant |amb| <= P/2: a mean beyond it puts the track one period off; move the
         # track and this arrival by P
         if self.amb_q8 > per >> 1:
@@ -192,6 +187,19 @@ class Track:
             self.amb_q8 += per
         self._judge()
         return idx
+
+    def _learn(self, e):
+        # Welford's running mean and variance of e, n = count (capped at settle: from then on
+        # an exponential average): amb = amb + e / n, var = var + (e (e - e / n) - var) / n.
+        # The variance only while chk is within P/4 or 3 of its sigma (var / 7) of 0: a slip
+        # building up must not widen the variance that is to find it
+        if self.count < self.settle:
+            self.count += 1
+        n = self.count
+        self.amb_q8 += e // n
+        h = self.chk_q8
+        if 4 * abs(h) <= self.period_q8 or 7 * h * h <= 9 * self.var_q8:
+            self.var_q8 += (e * (e - e // n) - self.var_q8) // n
 
     def _gather(self, fine_q8, c):
         # acquiring: one more arrival, the track so far (_acquire); locked after `acquire`
