@@ -48,7 +48,8 @@ class Reference:
         self.soft = soft  # > 0: S scaled by (y^2 / S) / soft beyond it (a Huber weight)
         self.q = (q_xy, q_z)
         self.q_min = q_xy
-        self.q_max = q_max  # > q_xy: adaptive, adapt = (q at speed, v_ref, gain, decades)
+        self.q_max = q_max  # > q_xy: adaptive, adapt = (q at speed, v_ref, gain, decades, v_fast,
+        # v2_cap, take_up_s, take_up_q, take_up_floor)
         self.adapt = adapt
         self.nis = 1.0
         self.gate = gate_chi2
@@ -91,10 +92,12 @@ class Reference:
         S = float((H @ self.P @ H.T)[0, 0]) + var
         y = d - r
         self.excess[j] = y * y - S if y * y > S else 0.0
+        q0 = self.q[0]
         if self.q_max > self.q_min:
             self._adapt(y * y / S)
         nis = y * y / S
         if nis > self.gate and gate:
+            self._take_up(q0)
             return False
         if gate and 0.0 < self.soft < nis:
             var = S * nis / self.soft - (S - var)  # the measurement variance that makes S so
@@ -103,13 +106,23 @@ class Reference:
         self.x = self.x + K[:, 0] * y
         A = np.eye(self.n) - K @ H
         self.P = A @ self.P @ A.T + var * (K @ K.T)
+        self._take_up(q0)
         return True
 
+    def _take_up(self, q0):
+        # q lifted by this range: P += (q' - q0') Q(take_up_s) in x and y, q' = min(q, take_up_q),
+        # q0' = min(max(q0, floor), take_up_q)
+        if self.adapt is None:
+            return
+        take_s, take_q, floor = self.adapt[6:9]
+        dq = min(self.q[0], take_q) - min(max(q0, floor), take_q)
+        if dq > 0.0:
+            self.P = self.P + process_q(dq, 0.0, take_s, self.order)
 
     def _adapt(self, nis):
         # the next prediction's q: max(speed schedule, q_min 10^(decades (m - 1))), m the
         # running mean of min(nis, gate); the speed that of the state predicted to this range
-        q_moving, v_ref, gain, decades, v_fast, v2_cap = self.adapt
+        q_moving, v_ref, gain, decades, v_fast, v2_cap = self.adapt[:6]
         self.nis += (min(nis, self.gate) - self.nis) * gain
         by_nis = self.q_min * 10.0 ** (decades * max(self.nis - 1.0, 0.0))
         v2 = float(np.hypot(self.x[3], self.x[4])) ** 2

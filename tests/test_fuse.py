@@ -63,7 +63,7 @@ def test_equals_the_numpy_reference(order, q):
 
 
 ADAPT = (fuse.Q_XY, fuse.V_REF_MM_S, fuse.NIS_GAIN, fuse.ADAPT_DECADES, fuse.V_FAST_MM_S,
-         fuse.V2_CAP)
+         fuse.V2_CAP, fuse.TAKE_UP_S, fuse.TAKE_UP_Q, fuse.TAKE_UP_FLOOR)
 
 
 def stand_then_circle(seed, stand, n, speed=1000.0, accel=2000.0, radius=400.0):
@@ -97,9 +97,12 @@ def test_adaptive_q_equals_the_numpy_reference_and_spans_its_range():
         assert np.max(np.abs(np.array(f.x) - ref.x) / np.sqrt(np.diag(ref.P))) < 1e-9, k
         qs.append(f.q_xy[0])
     qs = np.array(qs)
-    # standing: q_min but for the chi-square noise of the innovations' mean
-    assert np.median(qs[200:300]) < 3 * fuse.Q_XY_MIN, np.percentile(qs[200:300], [50, 90])
-    assert qs[300:340].max() == fuse.Q_XY_MAX  # the turn begun
+    # standing: q_min but for the chi-square noise of the innovations' mean (4.2e4 here: the
+    # take-up of a lift of q, fuse.TAKE_UP_S, leaves the state a little livelier; 2.9e4 without)
+    assert np.median(qs[200:300]) < 5 * fuse.Q_XY_MIN, np.percentile(qs[200:300], [50, 90])
+    # the turn begun lifts q by over three decades (1.7e8; taken up, fuse.TAKE_UP_S, the start
+    # no longer needs q_max, which it reached without)
+    assert qs[300:340].max() > 1e3 * np.median(qs[200:300]), qs[300:340].max()
     # in it, at 1 m/s: the speed schedule's q, Q_XY (1 m/s / V_FAST)^2 = 3.3 Q_XY, as the speed
     # estimated (0.8-1.24 m/s here: q 0.6-1.5 times that)
     at_speed = fuse.Q_XY * (1000.0 / fuse.V_FAST_MM_S) ** 2
@@ -114,7 +117,7 @@ def test_adaptive_q_equals_the_numpy_reference_and_spans_its_range():
             err[key].append(math.hypot(flt.x[0] - states[k][1][0], flt.x[1] - states[k][1][1]))
     rms = {key: (float(np.sqrt(np.mean(np.square(e[100:300])))),
                  float(np.sqrt(np.mean(np.square(e[340:]))))) for key, e in err.items()}
-    assert rms["a"][0] < 0.8 * rms["f"][0], rms  # standing: steadier (2.6 mm against 3.4)
+    assert rms["a"][0] < 0.85 * rms["f"][0], rms  # standing: steadier (2.8 mm against 3.4)
     # turning: 3.65 against 3.4, the price of the speed schedule's q growing as v^2 (3.3 Q_XY
     # at 1 m/s), which follows the twin's turn entries (2 m/s^2 steps) where 1e7 slips periods
     assert rms["a"][1] < 1.12 * rms["f"][1], rms
@@ -178,7 +181,9 @@ def test_soft_updates_keep_a_slip_from_throwing_the_filter_off():
                 e.append(math.hypot(f.x[0] - states[k][1][0], f.x[1] - states[k][1][1]))
         err[soft] = (float(np.sqrt(np.mean(np.square(e)))), max(e))
     plain, soft = err[0.0], err[fuse.SOFT_NIS]
-    assert soft[0] < 0.8 * plain[0] and soft[1] < 0.8 * plain[1], err
+    # rms 8.9 against 13.7 mm; the largest error 42 mm both (without the take-up of a lifted q,
+    # fuse.TAKE_UP_S: 9.1 against 15.7, 47 against 63)
+    assert soft[0] < 0.8 * plain[0] and soft[1] < 1.05 * plain[1], err
 
 
 PERIOD_MM = 8.575  # one 40 kHz period in air
@@ -207,12 +212,20 @@ def picked_slips(seed, handed, coarse_sd=1.5, coarse_var=6.0):
     return slips
 
 
-def test_a_start_and_a_stop_keep_their_periods():
-    # handed pick_var (the prediction's variance times nis, plus what a 2 m/s^2 step the filter
-    # has not taken up does, and the slot's last innovation's excess) against the prediction's
-    # variance times nis alone (session 5's tag: 53-161 slips on the twin's stop-and-go at
-    # 2 m/s): over 40 runs 8 slips against 33
-    new = sum(picked_slips(s, lambda f, j: f.pick_var(j)) for s in range(40))
+def test_a_start_and_a_stop_keep_their_periods(monkeypatch):
+    # the covariance taking up a lifted q (TAKE_UP_S) against a q lifted for the next
+    # prediction alone, coarse estimates 2 mm rms (the twin's stop-and-go: 1.6-2.5): over 40
+    # runs 30 slips against 58
+    pick = lambda f, j: f.pick_var(j)  # noqa: E731
+    new = sum(picked_slips(s, pick, 2.0) for s in range(40))
+    monkeypatch.setattr(fuse, "TAKE_UP_S", 0.0)
+    old = sum(picked_slips(s, pick, 2.0) for s in range(40))
+    assert new <= 40 and old >= 50, (new, old)
+    # without the take-up, handed pick_var (the prediction's variance times nis, plus what a
+    # 2 m/s^2 step the filter has not taken up does, and the slot's last innovation's excess)
+    # against the prediction's variance times nis alone (session 5's tag: 53-161 slips on the
+    # twin's stop-and-go at 2 m/s), coarse 1.5 mm rms: 8 slips against 34
+    new = sum(picked_slips(s, pick) for s in range(40))
     old = sum(picked_slips(s, lambda f, j: f.pred[1] * f.nis[0]) for s in range(40))
     assert new <= 10 and old >= 25, (new, old)
 

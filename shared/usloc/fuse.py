@@ -14,7 +14,11 @@ the model holds (about 1).
 Adaptive q (q_max > q_xy, the tag's: q_xy = Q_XY_MIN, q_max = Q_XY_MAX): q in the x-y plane is
 the larger of a speed schedule (Q_XY_MIN standing, Q_XY from V_REF_MM_S, growing as v^2 from
 V_FAST_MM_S up to V2_CAP Q_XY) and one lifted by nis (a start, a turn begun), at most q_max
-(_adapt): standing the filter averages many ranges, moving it follows turns and brakes.
+(_adapt): standing the filter averages many ranges, moving it follows turns and brakes. When a
+range lifts q, the covariance takes it up as if the new q had held for the last TAKE_UP_S
+(_take_up): a start shows in the innovations only once under way, and a q raised for the next
+prediction alone left the state as stiff as the start found it (seen in the twin: a start at
+2 m/s^2 along one beacon's direction, its ranges gated out with the filter 20-40 mm behind).
 
 Soft updates (soft_nis > 0, the tag's SOFT_NIS): a range with y^2 / s beyond soft_nis (inside
 the gate) is fused with s scaled by (y^2 / s) / soft_nis, so it moves the state no further than
@@ -79,6 +83,14 @@ RANGE_XY = 0.4
 _STEP_K = (RANGE_XY * STEP_MM_S2) ** 2 * 0.013744 ** (2.0 / 3.0)
 STEP_CAP_MM2 = 4.0
 EXCESS_GAIN = 6.0
+# _take_up: q lifted from q0 to q adds (q' - q0') Q(TAKE_UP_S) in x-y, q' = min(q, TAKE_UP_Q),
+# q0' = min(max(q0, TAKE_UP_FLOOR), TAKE_UP_Q). A 2 m/s^2 step seen ~0.1 s late is off by ~10 mm,
+# 200 mm/s and 2000 mm/s^2: 1e8 over 0.1 s allows sigma 7 mm, 180 mm/s, 3200 mm/s^2 (q_max's 1e9
+# would let the state wander 3x that); below the floor q's lifts are a standing filter's noise
+# (nis a mean of chi-square terms), which taken up would keep it restless
+TAKE_UP_S = 0.1
+TAKE_UP_Q = 1.0e8
+TAKE_UP_FLOOR = 3.0e5
 _MIN_VAR = 1e-6  # floor of a diagonal entry after an update (float32 rounding)
 
 
@@ -162,7 +174,7 @@ class Filter:
             else:
                 s[r] += dt * s[r + 3]
         self._move_p(dt, h)
-        self._add_q(dt)
+        self._add_q(dt, self.q_xy[0], self.q_z)
 
     def _move_p(self, dt, h):
         n = self.n
@@ -186,7 +198,7 @@ class Filter:
             for col in range(r):
                 p[r * n + col] = p[col * n + r]
 
-    def _add_q(self, dt):
+    def _add_q(self, dt, q_xy, q_z):
         # white noise q on the highest derivative, exactly discretised: between derivatives a and
         # b (0: position) of one axis, q dt^k / (k (o-1-a)! (o-1-b)!), k = 2 o - 1 - a - b
         n = self.n
@@ -200,7 +212,7 @@ class Filter:
             pw[4] /= 2.0  # a + b = 1: 2! 1!
             # k = 3 comes from (0, 2) with 2! and from (1, 1) with 1: told apart below
         for i in range(3):
-            q = self.q_z if i == 2 else self.q_xy[0]
+            q = q_z if i == 2 else q_xy
             for a in range(o):
                 for b in range(a, o):
                     k = 2 * o - 1 - a - b
@@ -318,11 +330,13 @@ class Filter:
         g = self.gate_chi2
         m = self.nis
         m[0] += ((nis if nis < g else g) - m[0]) * NIS_GAIN
+        q0 = self.q_xy[0]  # for _take_up
         if self.q_max > self.q_min:
             self._adapt()
         if nis > g and gate:
             self.gated_run[j] += 1
             self.gated += 1
+            self._take_up(q0)  # the ranges of a start a stiff filter lags behind are gated
             return False
         self.gated_run[j] = 0
         self.accepted += 1
@@ -343,4 +357,15 @@ class Filter:
                 p[m * n + i] = v
             if p[i * (n + 1)] < _MIN_VAR:
                 p[i * (n + 1)] = _MIN_VAR
+        self._take_up(q0)
         return True
+
+    def _take_up(self, q0):
+        # q lifted from q0 by this range: P += (q' - q0') Q(TAKE_UP_S) (TAKE_UP_Q above), as if
+        # the lifted q had held since TAKE_UP_S before (x-y only)
+        q = self.q_xy[0]
+        if q0 < TAKE_UP_FLOOR:
+            q0 = TAKE_UP_FLOOR
+        dq = (q if q < TAKE_UP_Q else TAKE_UP_Q) - (q0 if q0 < TAKE_UP_Q else TAKE_UP_Q)
+        if dq > 0.0:
+            self._add_q(TAKE_UP_S, dq, 0.0)
