@@ -39,7 +39,9 @@ PICK_VAR_MM2 = 64.0
 PICK_HANDED_MM2 = 700.0
 # how a range's period was picked (Tag.pick): clear of the boundary between two periods; within
 # 1/AMBIGUOUS of a period of it (Track.margin_q8), fused with AMBIGUOUS_VAR_MM2 ((P/2)^2: either
-# period), so that a slip fused does not move the prediction that picks the next periods; or
+# period), so that a slip fused does not move the prediction that picks the next periods, but
+# judged by its own variance in the filter's innovation mean (a turn's first range is often such
+# a pick: it must still lift the adaptive q); or
 # moved back by its track (Track.moved: the prediction followed a slip), fused ungated, which
 # brings the filter back to it
 PICK_CLEAR = const(0)
@@ -590,10 +592,12 @@ class Tag:
             j = self.slot[self.ids[k]]
             var = RANGE_VAR_MM2 if self.sure[k] else UNSETTLED_VAR_MM2
             pick = self.pick[k]
+            judge = 0.0
             if pick == PICK_AMBIGUOUS:
+                judge = var
                 var = AMBIGUOUS_VAR_MM2
             if f.update(j, self.t_rng[k], b[0], b[1], b[2], self.values[k], var,
-                        pick != PICK_MOVED):
+                        pick != PICK_MOVED, judge):
                 self.kf_used += 1
             else:
                 self.kf_gated += 1

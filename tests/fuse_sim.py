@@ -86,15 +86,15 @@ class Reference:
         return float((H @ P @ H.T)[0, 0]) * self.nis + c * (step_cap
                                                             + gain * self.excess.get(j, 0.0))
 
-    def update(self, t_us, b, d, var, gate=True, j=0):
+    def update(self, t_us, b, d, var, gate=True, j=0, judge_var=0.0):
         self.x, self.P, r, H = self._predicted(t_us, b)
         self.t_us = t_us
         S = float((H @ self.P @ H.T)[0, 0]) + var
         y = d - r
         self.excess[j] = y * y - S if y * y > S else 0.0
         q0 = self.q[0]
-        if self.q_max > self.q_min:
-            self._adapt(y * y / S)
+        if self.q_max > self.q_min:  # judge_var > 0: the innovation judged with it for q
+            self._adapt(y * y / (S - var + judge_var if judge_var > 0.0 else S))
         nis = y * y / S
         if nis > self.gate and gate:
             self._take_up(q0)

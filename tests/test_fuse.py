@@ -126,8 +126,9 @@ def test_adaptive_q_equals_the_numpy_reference_and_spans_its_range():
 
 def test_the_tags_options_equal_the_numpy_reference():
     # the tag's filter: adaptive q, soft updates (soft_nis), a range fused ungated (a track's
-    # period moved back) and a restart that keeps the motion, every update against the
-    # reference's; ranges a period off and 3-5 mm off inside the gate are softened, not gated
+    # period moved back), ambiguous picks (fused at 18 mm^2, judged at their own variance) and a
+    # restart that keeps the motion, every update against the reference's; ranges a period off
+    # and 3-5 mm off inside the gate are softened, not gated
     states, rows = stand_then_circle(8, 100, 700)
     for k in range(250, 700, 37):
         rows[k] = rows[k][:3] + (rows[k][3] + (8.6 if k % 2 else 4.0),)
@@ -151,8 +152,9 @@ def test_the_tags_options_equal_the_numpy_reference():
         assert f.pick_var(j) == pytest.approx(ref.pick_var(t, b, j, fuse._STEP_K,
                                                            fuse.STEP_CAP_MM2, fuse.EXCESS_GAIN),
                                               rel=1e-9), k
-        assert f.update(j, t, *b, d, SIGMA ** 2, gate) == \
-            ref.update(t, b, d, SIGMA ** 2, gate, j), k
+        var, judge = (AMBIGUOUS_MM2, SIGMA ** 2) if k % 11 == 5 else (SIGMA ** 2, 0.0)
+        assert f.update(j, t, *b, d, var, gate, judge) == \
+            ref.update(t, b, d, var, gate, j, judge), k
         soft += fuse.SOFT_NIS < f.last[1] <= fuse.GATE_CHI2 and gate
         assert f.q_xy[0] == pytest.approx(ref.q[0], rel=1e-9), k
         assert np.max(np.abs(np.array(f.x) - ref.x) / np.sqrt(np.diag(ref.P))) < 1e-9, k
@@ -160,6 +162,33 @@ def test_the_tags_options_equal_the_numpy_reference():
         assert np.max(np.abs(P - ref.P) / np.sqrt(np.outer(np.diag(ref.P), np.diag(ref.P)))) \
             < 1e-9, k
     assert soft >= 10, soft
+
+
+AMBIGUOUS_MM2 = 18.0  # device/tag.py's AMBIGUOUS_VAR_MM2: (P/2)^2
+
+
+def test_an_ambiguous_pick_is_fused_wide_and_judged_by_its_own_variance():
+    # a turn's first range 4 mm off the prediction (at 0.3 m/s), its period pick ambiguous:
+    # fused at (P/2)^2 it moves the state as such a range does, and lifts the innovations' mean
+    # (the adaptive q, taken up) as a range of its own 1 mm^2 does; fused at (P/2)^2 alone it
+    # hid the turn (the twin's square, seed 1 at 7.8 s: 19 slips in the turn's cascade, 6 now)
+    states, rows = stand_then_circle(3, 0, 400, speed=300.0)
+    fs = [fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX,
+                      soft_nis=fuse.SOFT_NIS) for _ in range(3)]
+    for f in fs:
+        f.start(0, 900.0, 500.0, 2720.0, 100.0, 1.0e6)
+        for j, t, b, d in rows[:399]:
+            f.update(j, t, *b, d, SIGMA ** 2)
+    j, t, b, d = rows[399]
+    wide_judged, own, wide = fs
+    wide_judged.update(j, t, *b, d + 4.0, AMBIGUOUS_MM2, True, SIGMA ** 2)
+    own.update(j, t, *b, d + 4.0, SIGMA ** 2)
+    wide.update(j, t, *b, d + 4.0, AMBIGUOUS_MM2)
+    assert wide_judged.nis[0] == pytest.approx(own.nis[0], rel=1e-12)
+    assert list(wide_judged.x) == list(wide.x)
+    # q 8.5e6 against 4.8e6 (the speed's), the lift taken up in the covariance
+    assert wide_judged.q_xy[0] > 1.5 * wide.q_xy[0], (wide_judged.q_xy[0], wide.q_xy[0])
+    assert wide_judged.P[0] > wide.P[0] and wide_judged.P[fs[0].n + 1] > wide.P[fs[0].n + 1]
 
 
 def test_soft_updates_keep_a_slip_from_throwing_the_filter_off():
