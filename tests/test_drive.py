@@ -189,3 +189,15 @@ def test_the_board_drives_as_cpython_and_the_filter_beats_the_fixes(tmp_path, mo
     assert fig["fixes"] == len(fix) and 23.0 < fig["fix_hz"] < 25.0
     assert fig["xy_rms_mm"] < fig["lsq_xy_rms_mm"], fig
     assert math.isfinite(fig["pkf_xy_rms_mm"])
+    # period slips are counted where the errors are, from the first settled fix on; the
+    # settling fixes' (settled 0: "may be a period off") apart. A range moved by a whole period
+    # in the last settling fix and in the first evaluated one counts once in each
+    start = max(fig["settling_fixes"], fig["lsq_settling_fixes"])
+    assert 1 <= start < len(fix) - 1, fig
+    moved = [dict(r, beacons=[dict(b) for b in r["beacons"]]) for r in fix]
+    for k in (start - 1, start):
+        b = next(b for b in moved[k]["beacons"] if b["distance_mm"] is not None)
+        b["distance_mm"] += 2 * drive.HALF_PERIOD_MM
+    fig2 = drive.evaluate(World(site, seed=7), path, moved, kf, served)
+    assert (fig2["period_slips"], fig2["settling_period_slips"]) == \
+        (fig["period_slips"] + 1, fig["settling_period_slips"] + 1)

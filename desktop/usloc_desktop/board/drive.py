@@ -267,18 +267,20 @@ def _figures(err, prefix=""):
 def evaluate(world, path, fix, kf, served):
     """The issue's figures: the filter's at each $USKF epoch, the least-squares fixes' at the
     mean of their ranges' arrivals (lsq_), the bolt-on Kalman filter on them (pkf_); errors are
-    taken from the first settled fix on (settling_fixes: the fixes before it)."""
+    taken from the first settled fix on (settling_fixes: the fixes before it), and so are the
+    period slips (settling_period_slips: those in the fixes before it, which the tag marked
+    settled 0: "may be one period off", docs/protocol.md)."""
     i = 0
-    slips = 0
+    slips = []  # per fix record: its ranges a period off the truth
     rows = []
     for r in fix:
         n = len(r["beacons"])
         frames = served[i:i + n]
         i += n
-        for b, (_t, _p, emitter, xyz, _f) in zip(r["beacons"], frames):
-            if b["distance_mm"] is not None and emitter is not None:
-                slips += abs(b["distance_mm"] - world.true_distance_mm(emitter, xyz)) \
-                    > HALF_PERIOD_MM
+        slips.append(sum(abs(b["distance_mm"] - world.true_distance_mm(emitter, xyz))
+                         > HALF_PERIOD_MM
+                         for b, (_t, _p, emitter, xyz, _f) in zip(r["beacons"], frames)
+                         if b["distance_mm"] is not None and emitter is not None))
         # the instants the ranges belong to: their bursts' arrivals (world_server.arrival_us)
         t_mid = float(np.mean([f[0] if f[2] is None else arrival_us(
             path, world.position(f[2]), f[0] + world.params["latency_us"], world.sound_mps)
@@ -307,7 +309,8 @@ def evaluate(world, path, fix, kf, served):
     pk_err = [p - t for p, t in zip(pk, truth_fix) if np.all(np.isfinite(p))]
     span = (fix[-1]["t_ms"] - fix[0]["t_ms"]) / 1e3 if len(fix) > 1 else 0.0
     out = {"fixes": len(fix), "fix_hz": round((len(fix) - 1) / span, 2) if span else None,
-           "period_slips": int(slips), "lsq_period_slips": int(slips),
+           "period_slips": int(sum(slips[start:])), "lsq_period_slips": int(sum(slips[start:])),
+           "settling_period_slips": int(sum(slips[:start])),
            "gated_ranges": int(sum(q["gated"] for q in kf.values())), "lsq_gated_ranges": 0,
            "settling_fixes": kf_settle, "lsq_settling_fixes": lsq_settle,
            "kf_restarts": int(sum(1 for q in kf.values() if q["state"] == 2))}
