@@ -49,7 +49,7 @@ class Reference:
         self.q = (q_xy, q_z)
         self.q_min = q_xy
         self.q_max = q_max  # > q_xy: adaptive, adapt = (q at speed, v_ref, gain, decades, v_fast,
-        # v2_cap, take_up_s, take_up_q, take_up_floor)
+        # v2_cap, take_up_s, take_up_q, take_up_floor, a_dead, a_ref)
         self.adapt = adapt
         self.nis = 1.0
         self.gate = gate_chi2
@@ -123,10 +123,15 @@ class Reference:
         # the next prediction's q: max(speed schedule, q_min 10^(decades (m - 1))), m the
         # running mean of min(nis, gate); the speed that of the state predicted to this range
         q_moving, v_ref, gain, decades, v_fast, v2_cap = self.adapt[:6]
+        a_dead, a_ref = self.adapt[9:11]
         self.nis += (min(nis, self.gate) - self.nis) * gain
         by_nis = self.q_min * 10.0 ** (decades * max(self.nis - 1.0, 0.0))
         v2 = float(np.hypot(self.x[3], self.x[4])) ** 2
-        by_speed = self.q_min + (q_moving - self.q_min) * min(1.0, v2 / v_ref ** 2)
+        # below v_ref, the acceleration's excess over a_dead in units of a_ref if larger
+        g = v2 / v_ref ** 2
+        if self.order == 3:
+            g = max(g, (max(float(np.hypot(self.x[6], self.x[7])) - a_dead, 0.0) / a_ref) ** 2)
+        by_speed = self.q_min + (q_moving - self.q_min) * min(1.0, g)
         if v2 > v_fast ** 2:  # faster: growing as v^2, at most v2_cap q_moving
             by_speed = q_moving * min(v2_cap, v2 / v_fast ** 2)
         self.q = (min(max(by_nis, by_speed), self.q_max), self.q[1])

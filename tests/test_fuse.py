@@ -63,7 +63,8 @@ def test_equals_the_numpy_reference(order, q):
 
 
 ADAPT = (fuse.Q_XY, fuse.V_REF_MM_S, fuse.NIS_GAIN, fuse.ADAPT_DECADES, fuse.V_FAST_MM_S,
-         fuse.V2_CAP, fuse.TAKE_UP_S, fuse.TAKE_UP_Q, fuse.TAKE_UP_FLOOR)
+         fuse.V2_CAP, fuse.TAKE_UP_S, fuse.TAKE_UP_Q, fuse.TAKE_UP_FLOOR, fuse.A_DEAD_MM_S2,
+         fuse.A_REF_MM_S2)
 
 
 def stand_then_circle(seed, stand, n, speed=1000.0, accel=2000.0, radius=400.0):
@@ -244,12 +245,12 @@ def picked_slips(seed, handed, coarse_sd=1.5, coarse_var=6.0):
 def test_a_start_and_a_stop_keep_their_periods(monkeypatch):
     # the covariance taking up a lifted q (TAKE_UP_S) against a q lifted for the next
     # prediction alone, coarse estimates 2 mm rms (the twin's stop-and-go: 1.6-2.5): over 40
-    # runs 30 slips against 58
+    # runs 23 slips against 47 (30 against 58 before q's acceleration term, A_DEAD_MM_S2)
     pick = lambda f, j: f.pick_var(j)  # noqa: E731
     new = sum(picked_slips(s, pick, 2.0) for s in range(40))
     monkeypatch.setattr(fuse, "TAKE_UP_S", 0.0)
     old = sum(picked_slips(s, pick, 2.0) for s in range(40))
-    assert new <= 40 and old >= 50, (new, old)
+    assert new <= 30 and old >= 40, (new, old)
     # without the take-up, handed pick_var (the prediction's variance times nis, plus what a
     # 2 m/s^2 step the filter has not taken up does, and the slot's last innovation's excess)
     # against the prediction's variance times nis alone (session 5's tag: 53-161 slips on the
@@ -257,6 +258,42 @@ def test_a_start_and_a_stop_keep_their_periods(monkeypatch):
     new = sum(picked_slips(s, pick) for s in range(40))
     old = sum(picked_slips(s, lambda f, j: f.pred[1] * f.nis[0]) for s in range(40))
     assert new <= 10 and old >= 25, (new, old)
+
+
+def after_the_stop(seed, rest_s=0.5):
+    """start_stop's ranges on their right periods (0.7 mm noise) through the tag's filter: over
+    the first rest_s at rest, each predicted range's error (mm), and q at the halt."""
+    rng = np.random.default_rng(seed)
+    f = fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX,
+                    soft_nis=fuse.SOFT_NIS)
+    f.start(0, 900.0, 500.0, 2720.0, 9.0, 1.0e6)
+    err = []
+    q_halt = None
+    for k, (t, p) in enumerate(start_stop()):
+        j = k % 3
+        true = math.dist(p, PAPER[j])
+        pred = f.range_at(t, *PAPER[j])
+        if 0.0 < t * 1e-6 - 2.0 < rest_s:  # start_stop: 1 s standing, 2 x 0.5 s ramps
+            err.append(pred - true)
+            q_halt = f.q_xy[0] if q_halt is None else q_halt
+        f.update(j, t, *PAPER[j], true + rng.normal(0.0, 0.7), SIGMA ** 2)
+    return np.array(err), q_halt
+
+
+def test_a_robot_braked_to_a_halt_is_not_left_decelerating(monkeypatch):
+    # 40 runs: as the robot halts, q is Q_XY (the acceleration's term, A_DEAD_MM_S2), so the
+    # filter lets go of the braking; over its first 0.5 s at rest the predicted ranges (what the
+    # tracks pick periods by) are 1.05 mm rms off, 99 % within 2.95. By speed alone q is 1.1e5
+    # at the halt, the acceleration still ~1200 mm/s^2 0.14 s later: 1.29 mm rms, 3.81
+    def figures():
+        runs = [after_the_stop(s) for s in range(40)]
+        e = np.abs(np.concatenate([r[0] for r in runs]))
+        return np.sqrt(np.mean(e ** 2)), np.percentile(e, 99), np.median([r[1] for r in runs])
+    rms, p99, q = figures()
+    monkeypatch.setattr(fuse, "A_DEAD_MM_S2", 1.0e30)
+    rms0, p990, q0 = figures()
+    assert q >= 0.9 * fuse.Q_XY and q0 < 1.0e6, (q, q0)
+    assert rms < 0.9 * rms0 and p99 < 0.85 * p990, (rms, rms0, p99, p990)
 
 
 @pytest.mark.parametrize("order, q", ORDERS)

@@ -63,6 +63,14 @@ _INV_V_REF2 = 1.0 / (V_REF_MM_S * V_REF_MM_S)
 V_FAST_MM_S = 550.0  # from this speed on it grows as Q_XY (v / V_FAST)^2, at most V2_CAP Q_XY
 V2_CAP = 10.0  # (1.74 m/s on)
 _FAST2 = (V_REF_MM_S / V_FAST_MM_S) ** 2
+# and an accelerating robot's acceleration is about to change (a start reaches its speed, a
+# brake its stop): from A_DEAD_MM_S2 (a standing filter's estimate: 99 % under 150) q grows as
+# the excess squared, Q_XY at A_DEAD + A_REF. Without it a robot braked to a halt left the
+# filter sure of a standing robot still decelerating at ~2 m/s^2 (seen in the twin: q at q_min,
+# the predictions 2-4 mm off within 0.2 s, the tracks' periods slipping)
+A_DEAD_MM_S2 = 300.0
+A_REF_MM_S2 = 700.0
+_INV_A_REF2 = 1.0 / (A_REF_MM_S2 * A_REF_MM_S2)
 NIS_GAIN = 0.25  # weight of a range's y^2 / s in the running mean that lifts q
 ADAPT_DECADES = 2.0  # q's decades per unit of that mean above 1
 Q_XY_CV = 1.0e5  # the white acceleration of an order-2 filter (usloc drive's comparison)
@@ -228,14 +236,20 @@ class Filter:
         # standing to Q_XY at V_REF_MM_S, q_min + (Q_XY - q_min) min(1, v^2 / V_REF^2), then
         # from V_FAST_MM_S on Q_XY min(V2_CAP, v^2 / V_FAST^2) (a standing robot does not
         # accelerate; a moving one turns and brakes, the faster the harder: the jerk of a path
-        # driven faster grows as v^3). The
+        # driven faster grows as v^3); below V_REF the acceleration's excess over A_DEAD_MM_S2
+        # in units of A_REF_MM_S2, squared, where it is the larger. The
         # innovations': q_min 10^(ADAPT_DECADES (nis - 1)) (a start or a turn begun lifts nis)
         m = self.nis[0]
         q0 = self.q_min
         q = q0 * 10.0 ** (ADAPT_DECADES * (m - 1.0)) if m > 1.0 else q0
         s = self.x
         v2 = (s[3] * s[3] + s[4] * s[4]) * _INV_V_REF2
-        qv = q0 + (Q_XY - q0) * (v2 if v2 < 1.0 else 1.0)
+        g = v2
+        if self.order == 3:
+            a = (s[6] * s[6] + s[7] * s[7]) ** 0.5 - A_DEAD_MM_S2
+            if a > 0.0 and a * a * _INV_A_REF2 > g:
+                g = a * a * _INV_A_REF2
+        qv = q0 + (Q_XY - q0) * (g if g < 1.0 else 1.0)
         v2 *= _FAST2
         if v2 > 1.0:
             qv = Q_XY * (v2 if v2 < V2_CAP else V2_CAP)
