@@ -97,6 +97,32 @@ def test_a_prediction_a_period_off_is_still_weighed():
         assert trk.step(True, truth % PER, truth - OFF + c, truth + PER, pv) == truth
 
 
+def test_a_laplace_tailed_coarse_estimate_is_weighed_as_one():
+    # the twin's coarse errors are Laplace-tailed (-log p linear in |e| from 1 to 6 sigma); with
+    # such errors of sigma 0.15 P and a Gaussian prediction of sigma 0.3 P, over 20000 picks of a
+    # settled track: 43 slips, as many as the Bayes pick's (numpy: the period of the largest
+    # Laplace x Gaussian likelihood), where weighing the coarse estimate as a Gaussian of its
+    # variance (the track before: its point pred + pv / (pv + var) (coarse - pred)) slips 69
+    rng = np.random.default_rng(3)
+    truth = 300000
+    sc, sp = 240, 480
+    trk = locked(noise=sc)
+    trk.amb_q8, trk.var_q8 = 0, sc * sc  # what it has learnt, made exact for the references
+    state = dict(vars(trk))
+    slips = bayes = gauss = 0
+    ks = np.arange(-2, 3)
+    for _ in range(20000):
+        vars(trk).update(state)
+        c = truth + int(rng.laplace(0, sc / np.sqrt(2)))
+        p = truth + int(rng.normal(0, sp))
+        slips += trk.step(True, truth % PER, c - OFF, p, sp * sp) != truth
+        a = truth + ks * PER
+        loglik = -np.abs(c - a) * np.sqrt(2) / sc - (p - a) ** 2 / (2.0 * sp * sp)
+        bayes += ks[np.argmax(loglik)] != 0
+        gauss += round((p + sp * sp / (sp * sp + sc * sc) * (c - p) - truth) / PER) != 0
+    assert slips <= 1.1 * bayes + 3 and slips < 0.75 * gauss, (slips, bayes, gauss)
+
+
 def test_the_same_integers_on_micropython():
     seqs = [moving_start(seed, int(step * PER)) for seed, step in ((1, 0.6), (2, 1.6), (3, -1.2))]
     rng = np.random.default_rng(5)

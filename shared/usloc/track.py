@@ -20,7 +20,7 @@ Integers throughout (samples x 256): board-safe and allocation-free.
     trk = Track(det.period_q8, det.phase_offset_q8)   # det: a usloc.dsp.Detector, phase mode
     r = det.detect(frame, tracked=True)               # the phase at any SNR
     index_q8 = trk.step(r.ok, r.fine_q8, r.coarse_q8)  # -1: no arrival"""
-from .dsp import ARRIVAL_OK, REFINE_EDGE_PHASE, REFINE_PHASE, pick_q8
+from .dsp import ARRIVAL_OK, REFINE_EDGE_PHASE, REFINE_PHASE, _isqrt, pick_q8
 
 
 def _slope(a, n):
@@ -218,25 +218,33 @@ class Track:
         return idx
 
     def _pick(self, fine_q8, c, pred, pred_q8, pred_var_q16):
-        # the period nearest x- + w (c - amb - x-), w = ivar / (ivar + var) (x256): the
+        # the period nearest x- + w (c - amb - x-), w = ivar / (ivar + lvar) (x256): the
         # prediction and this frame's coarse estimate weighed by their variances; w = 0 until
         # 2 * acquire arrivals have measured them. The prediction x- and its variance ivar:
-        # the outside one if given (pred_q8 >= 0), else the track's own
+        # the outside one if given (pred_q8 >= 0), else the track's own. The coarse
+        # estimate's errors are Laplace-tailed (measured in the twin: -log p linear in |e| from 1
+        # to 6 sigma), and between two periods a Laplace likelihood weighs as a Gaussian of
+        # variance lvar = sigma P / (2 sqrt 2) would: wider than var while sigma < P / 2.8
         iv = self.ivar_q8
         if pred_q8 >= 0:
             pred = pred_q8
             iv = pred_var_q16
-        t = iv + self.var_q8 + 1
+        per = self.period_q8
+        v = self.var_q8
+        d = c - self.amb_q8 - pred
+        t = iv + v + 1
+        if d * d <= 16 * t:
+            lv = _isqrt(v) * ((per * 181) >> 9)  # 181 / 512: 1 / (2 sqrt 2)
+            if lv > v:
+                t += lv - v
+        elif 8 * abs(d) < 7 * per:
+            # beyond 4 sigma of both but within 7/8 of a period: a coarse estimate astray
+            # (5-8 mm), not weighed; about a period or more: the prediction's slip, which the
+            # coarse estimate corrects, weighed by var itself
+            iv = 0
         # w = 256 iv / t: iv << 8 is a small int (31 bits on the board) below 2^22, beyond it
         # t >> 8 keeps 14 bits of t (the tag hands up to 700 mm^2, ~2.4e7)
         w = (iv << 8) // t if iv < 0x400000 else iv // (t >> 8)
-        per = self.period_q8
-        d = c - self.amb_q8 - pred
-        if d * d > 16 * t and 8 * abs(d) < 7 * per:
-            # beyond 4 sigma of both but within 7/8 of a period: a coarse estimate astray
-            # (5-8 mm), not weighed (about a period or more: the prediction's slip, which the
-            # coarse estimate corrects)
-            w = 0
         point = pred + ((d * w) >> 8)
         idx = pick_q8(fine_q8, point, per)
         # the pick's margin: how far the point is from the period boundary (P/2 from idx)
