@@ -107,5 +107,5 @@ def test_helper_kernels_at_their_limits():
     assert dsp._ratio_q8(top, top) == 256
     # (2^30 - 2) / (2^29) * 256 = 511.99.. -> 511
     assert dsp._ratio_q8(top - 1, (top >> 1) + 1) == 511
-    assert dsp._isqrt(top) == 32767
+    assert dsp.isqrt(top) == 32767
     assert dsp._vertex_q8(32767 - 200, 32767, 32767 - 100) == 128 * 100 // 300

@@ -40,7 +40,7 @@ for k in range(len(data) // 2700):
 out.close()
 # proof that the kernels are viper machine code here: a viper int argument is a machine word,
 # so 2^64 + 16 arrives as 16 (plain Python would take the square root of 2^64 + 16)
-print("viper", dsp._isqrt(2 ** 64 + 16))
+print("viper", dsp.isqrt(2 ** 64 + 16))
 """
 
 

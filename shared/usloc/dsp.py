@@ -190,7 +190,9 @@ def _ratio_q8(num: int, den: int) -> int:
 
 
 @micropython.viper
-def _isqrt(v: int) -> int:
+def isqrt(v: int) -> int:
+    # floor(sqrt(v)) by Newton's iteration, 0 for v <= 0 (here the magnitudes; usloc.track's
+    # coarse spread)
     if v <= 0:
         return 0
     x = v
@@ -211,8 +213,8 @@ def _edge_q8(mag2: ptr32, p: int, lo: int, level: int) -> int:
         i -= 1
     if int(mag2[i]) >= l2:
         return -1
-    a = int(_isqrt(mag2[i]))
-    b = int(_isqrt(mag2[i + 1]))
+    a = int(isqrt(mag2[i]))
+    b = int(isqrt(mag2[i + 1]))
     if b <= a:
         return i << 8
     return (i << 8) + (((level - a) << 8) // (b - a))
@@ -475,9 +477,9 @@ class Detector:
         inner = mode != REFINE_NONE and lo < p < hi
         no_edge = False
         if inner and (mode == REFINE_PARABOLA or mode == REFINE_PHASE):
-            q8 += _vertex_q8(_isqrt(mag2[p - 1]), _isqrt(mag2[p]), _isqrt(mag2[p + 1]))
+            q8 += _vertex_q8(isqrt(mag2[p - 1]), isqrt(mag2[p]), isqrt(mag2[p + 1]))
         elif inner:
-            c = _edge_q8(mag2, p, lo, (_isqrt(r.peak2) * self.edge_q8) >> 8)
+            c = _edge_q8(mag2, p, lo, (isqrt(r.peak2) * self.edge_q8) >> 8)
             no_edge = c < 0
             if not no_edge:
                 q8 = c + nw * (256 - self.edge_q8)

@@ -13,8 +13,10 @@ the model holds (about 1).
 
 Adaptive q (q_max > q_xy, the tag's: q_xy = Q_XY_MIN, q_max = Q_XY_MAX): q in the x-y plane is
 the larger of a speed schedule (Q_XY_MIN standing, Q_XY from V_REF_MM_S, growing as v^2 from
-V_FAST_MM_S up to V2_CAP Q_XY) and one lifted by nis (a start, a turn begun), at most q_max
-(_adapt): standing the filter averages many ranges, moving it follows turns and brakes. When a
+V_FAST_MM_S up to V2_CAP Q_XY; below V_REF also Q_XY from an acceleration of A_DEAD_MM_S2 +
+A_REF_MM_S2 on: a brake is about to end in a stop) and one lifted by nis (a start, a turn
+begun), at most q_max (_adapt): standing the filter averages many ranges, moving it follows
+turns and brakes. When a
 range lifts q, the covariance takes it up as if the new q had held for the last TAKE_UP_S
 (_take_up): a start shows in the innovations only once under way, and a q raised for the next
 prediction alone left the state as stiff as the start found it (seen in the twin: a start at

@@ -20,7 +20,7 @@ Integers throughout (samples x 256): board-safe and allocation-free.
     trk = Track(det.period_q8, det.phase_offset_q8)   # det: a usloc.dsp.Detector, phase mode
     r = det.detect(frame, tracked=True)               # the phase at any SNR
     index_q8 = trk.step(r.ok, r.fine_q8, r.coarse_q8)  # -1: no arrival"""
-from .dsp import ARRIVAL_OK, REFINE_EDGE_PHASE, REFINE_PHASE, _isqrt, pick_q8
+from .dsp import ARRIVAL_OK, REFINE_EDGE_PHASE, REFINE_PHASE, isqrt, pick_q8
 
 
 def _slope(a, n):
@@ -234,7 +234,7 @@ class Track:
         d = c - self.amb_q8 - pred
         t = iv + v + 1
         if d * d <= 16 * t:
-            lv = _isqrt(v) * ((per * 181) >> 9)  # 181 / 512: 1 / (2 sqrt 2)
+            lv = isqrt(v) * ((per * 181) >> 9)  # 181 / 512: 1 / (2 sqrt 2)
             if lv > v:
                 t += lv - v
         elif 8 * abs(d) < 7 * per:
