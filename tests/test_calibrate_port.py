@@ -61,13 +61,16 @@ def errant_board(tmp_path_factory):
 
 
 def fix_errors(port, place, points, n=10):
-    """Per point: the mean 3-D error (mm) of n settled fixes against the point (its first 3
-    settled fixes after the move skipped)."""
+    """Per point: the mean 3-D error (mm) of n settled fixes against the point (what the host
+    had buffered before the move dropped, the first 3 settled fixes after it skipped: a loaded
+    machine can leave more than 3 fixes of the last point unread; CI once saw a 127.8 mm mean at
+    the fourth point, as two fixes of the third, 670 mm away, among ten would give)."""
     out = []
     with serial.Serial(port, 115200, timeout=0.2) as s:
-        p = stream.StreamParser()
         for x, y in points:
             write(place, (x, y, 2720.0))
+            s.reset_input_buffer()
+            p = stream.StreamParser()
             got = []
             skip = 3
             end = time.monotonic() + 30
