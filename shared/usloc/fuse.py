@@ -16,11 +16,11 @@ the larger of a speed schedule (Q_XY_MIN standing, Q_XY from V_REF_MM_S, growing
 V_FAST_MM_S up to V2_CAP Q_XY; below V_REF also Q_XY from an acceleration of A_DEAD_MM_S2 +
 A_REF_MM_S2 on: a brake is about to end in a stop) and one lifted by nis (a start, a turn
 begun), at most q_max (_adapt): standing the filter averages many ranges, moving it follows
-turns and brakes. When a
-range lifts q, the covariance takes it up as if the new q had held for the last TAKE_UP_S
-(_take_up): a start shows in the innovations only once under way, and a q raised for the next
-prediction alone left the state as stiff as the start found it (seen in the twin: a start at
-2 m/s^2 along one beacon's direction, its ranges gated out with the filter 20-40 mm behind).
+turns and brakes. When a range lifts q, the covariance takes it up as if the new q had held for
+the last TAKE_UP_S (_take_up): a start shows in the innovations only once under way, and a q
+raised for the next prediction alone left the state as stiff as the start found it (seen in the
+twin: a start at 2 m/s^2 along one beacon's direction, its ranges gated out with the filter
+20-40 mm behind).
 
 Soft updates (soft_nis > 0, the tag's SOFT_NIS): a range with y^2 / s beyond soft_nis (inside
 the gate) is fused with s scaled by (y^2 / s) / soft_nis, so it moves the state no further than
