@@ -40,8 +40,9 @@ PICK_HANDED_MM2 = 700.0
 # how a range's period was picked (Tag.pick): clear of the boundary between two periods; within
 # 1/AMBIGUOUS of a period of it (Track.margin_q8), fused with AMBIGUOUS_VAR_MM2 ((P/2)^2: either
 # period), so that a slip fused does not move the prediction that picks the next periods, but
-# judged by its own variance in the filter's innovation mean (a turn's first range is often such
-# a pick: it must still lift the adaptive q); or
+# judged by its own variance in the filter's innovation mean and its excess (a turn's or a
+# start's first range is often such a pick: it must still lift the adaptive q and widen the next
+# pick); or
 # moved back by its track (Track.moved: the prediction followed a slip), fused ungated, which
 # brings the filter back to it
 PICK_CLEAR = const(0)

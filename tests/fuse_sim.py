@@ -91,10 +91,11 @@ class Reference:
         self.t_us = t_us
         S = float((H @ self.P @ H.T)[0, 0]) + var
         y = d - r
-        self.excess[j] = y * y - S if y * y > S else 0.0
+        Sj = S - var + judge_var if judge_var > 0.0 else S  # judge_var > 0: y judged with it
+        self.excess[j] = y * y - Sj if y * y > Sj else 0.0
         q0 = self.q[0]
-        if self.q_max > self.q_min:  # judge_var > 0: the innovation judged with it for q
-            self._adapt(y * y / (S - var + judge_var if judge_var > 0.0 else S))
+        if self.q_max > self.q_min:
+            self._adapt(y * y / Sj)
         nis = y * y / S
         if nis > self.gate and gate:
             self._take_up(q0)

@@ -190,6 +190,13 @@ def test_an_ambiguous_pick_is_fused_wide_and_judged_by_its_own_variance():
     # q 8.5e6 against 4.8e6 (the speed's), the lift taken up in the covariance
     assert wide_judged.q_xy[0] > 1.5 * wide.q_xy[0], (wide_judged.q_xy[0], wide.q_xy[0])
     assert wide_judged.P[0] > wide.P[0] and wide_judged.P[fs[0].n + 1] > wide.P[fs[0].n + 1]
+    # and the excess that widens the slot's next pick (pick_var) is the own variance's: 4 mm
+    # off is 12 mm^2 over s = 3.7 mm^2, and nothing over 18 more. Judged at 18 it hid the
+    # twin's starts from rest (stop-and-go seed 1 at 10.3 s: two ranges of the beacon the start
+    # runs along 3 and 2 mm off, the second ambiguous; the third then picked by a prediction
+    # 7 mm off handed at 5 mm^2: a slip, then 6 more)
+    assert wide_judged.excess[j] == pytest.approx(own.excess[j], rel=1e-9)
+    assert own.excess[j] > 10.0 and wide.excess[j] == 0.0, (own.excess[j], wide.excess[j])
 
 
 def test_soft_updates_keep_a_slip_from_throwing_the_filter_off():

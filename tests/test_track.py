@@ -104,6 +104,29 @@ def test_a_jolt_is_caught_by_the_coarse_estimates():
         assert np.all(err[60:60 + wrong] == -PER) and np.count_nonzero(err[60 + wrong:]) == 0
 
 
+def test_coarse_estimates_half_a_period_long_for_a_while_are_no_slip():
+    # a spot where one beacon's coarse estimates read 0.55 P long for 8 arrivals (the twin's
+    # stop-and-go, seed 3 at 7.45 s: +4.5 mm for 0.3 s braking into a corner, its coarse noise
+    # 0.13 P). Each is over 4 sigma and rounds to a period, but a track moved by that period
+    # would leave them 0.45 P off the other way: a slip leaves them within P/4 of a period. 40
+    # runs: 2 with an arrival off, 6 arrivals in all; taken as slips (k alone), 21 runs and 125
+    # arrivals (the move, then the mean amb drags the track back over ~10 arrivals)
+    noise = int(0.13 * PER)
+    truth = 300000
+    runs = slips = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        trk = track.Track(PER, OFF)
+        off = 0
+        for t in range(100):
+            bias = int(0.55 * PER) if 60 <= t < 68 else 0
+            i = trk.step(True, truth % PER, truth - OFF + bias + int(rng.normal(0, noise)))
+            off += t >= 40 and i != truth
+        runs += off > 0
+        slips += off
+    assert runs <= 4 and slips <= 15, (runs, slips)
+
+
 def test_settled_only_when_the_period_is_sure():
     # coarse std 4 samples: a lone frame slips ~45 % of the time, a cold start ~1.6 times in 60
     # triggers; settled arrivals (the mean 3 standard errors inside its period) almost never

@@ -318,9 +318,10 @@ class Filter:
         """Range d_mm (variance var_mm2) of the beacon at (bx, by, bz) in slot j, reaching the tag
         at t_us: predict to t_us, gate (unless not gate: a range known right that the state is
         known to miss), fuse. judge_var > 0: the innovation enters the mean y^2 / s (nis, the
-        adaptive q) as if the range's variance were judge_var, not var_mm2 (a range widened to
-        either of two 40 kHz periods is fused so, but it is still the evidence of a turn begun).
-        False: gated (the state only predicted)."""
+        adaptive q) and the slot's excess (pick_var) as if the range's variance were judge_var,
+        not var_mm2 (a range widened to either of two 40 kHz periods is fused so, but it is
+        still the evidence of a turn or a start begun). False: gated (the state only
+        predicted)."""
         self.predict(t_us)
         n = self.n
         s = self.x
@@ -343,12 +344,13 @@ class Filter:
         last[0] = y
         nis = y * y / sv
         last[1] = nis
-        self.excess[j] = y * y - sv if nis > 1.0 else 0.0  # (pick_var), a gated range's too
+        sj = sv - var_mm2 + judge_var if judge_var > 0.0 else sv
+        self.excess[j] = y * y - sj if y * y > sj else 0.0  # (pick_var), a gated range's too
         # nis: the running mean of y^2 / s (a gated range's at the gate; s with judge_var if
         # given), weight NIS_GAIN: about 1 while the model holds
         g = self.gate_chi2
         m = self.nis
-        jn = y * y / (sv - var_mm2 + judge_var) if judge_var > 0.0 else nis
+        jn = y * y / sj
         m[0] += ((jn if jn < g else g) - m[0]) * NIS_GAIN
         q0 = self.q_xy[0]  # for _take_up
         if self.q_max > self.q_min:

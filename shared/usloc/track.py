@@ -10,8 +10,8 @@ when that period is sure (`settled`).
 
 Acquiring (the first `acquire` arrivals): the phases unwrapped along the coarse estimates'
 slope. Locked: each phase takes the period nearest an alpha-beta prediction, pulled towards the
-frame's coarse estimate by their variances; a coarse estimate a whole period off twice in a row
-is a carrier slip and moves the track at once; lost_after arrivals in a row that fail or
+frame's coarse estimate by their variances; a coarse estimate (near) a whole period off twice in
+a row is a carrier slip and moves the track at once; lost_after arrivals in a row that fail or
 disagree by more than 2 P reset it. Why the gains and thresholds are what they are:
 docs/twin.md, "Why the tracker and the detector are tuned as they are".
 
@@ -142,12 +142,14 @@ class Track:
         # chk: the short mean of e (weight 1/4: variance ~ var / 7), of every arrival
         h = self.chk_q8 + ((e - self.chk_q8) >> 2)
         self.chk_q8 = h
-        # k = round(e / P) != 0 beyond 4 sigma, once 2 count >= settle: a carrier slip or one
-        # bad coarse estimate. The first is held out (x- kept, not settled); a second in a row
-        # with the same k is a slip: this arrival moves by k P
+        # k = round(e / P) != 0 beyond 4 sigma and within P/4 of k P, once 2 count >= settle: a
+        # carrier slip or one bad coarse estimate. The first is held out (x- kept, not settled);
+        # a second in a row with the same k is a slip: this arrival moves by k P. A residual
+        # nearer P/2 is no slip (moved, it would be as far off the other way): a spot where
+        # the coarse estimate reads long (seen in the twin: +0.55 P for 0.3 s at a corner)
         k = (e + (per >> 1)) // per
         sure = 2 * self.count >= self.settle  # var measured on enough arrivals
-        if k and e * e > 16 * self.var_q8 and sure:
+        if k and e * e > 16 * self.var_q8 and 4 * abs(e - k * per) < per and sure:
             if k != self._slip:
                 self._slip = k
                 self.pos_q8 = pred
