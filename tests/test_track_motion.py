@@ -160,30 +160,33 @@ print(out)
 
 
 def test_a_slip_the_prediction_followed_is_moved_back_by_the_coarse_estimates():
-    # a beacon at the beam's edge (coarse noise 0.29 P, the twin's noisiest on the stop-and-go),
-    # settled on the truth; then a sure outside prediction a period off for 3 arrivals (a filter
-    # that slipped), and from then on the track's own last pick (the filter fused it): the
-    # coarse estimates, right all along, must move the track back. The short mean chk crosses
-    # its 6 sigma within a few arrivals, against the variance learnt before the slip: median 5
-    # (35 of 40 within 10). Learnt from every arrival (the old rule) the slip widened it 2-3
-    # times in as many and chk never got there: the track stayed off until the long mean amb
-    # crossed P/2, median 20 arrivals (6 of 40 within 10)
-    noise = int(0.29 * PER)
+    # a beacon at the beam's edge (coarse noise 0.29 P, and 0.4 P: the twin's noisiest on the
+    # stop-and-go are 0.3-0.34 P), settled on the truth; then a sure outside prediction a period
+    # off for 3 arrivals (a filter that slipped), and from then on the track's own last pick
+    # (the filter fused it): the coarse estimates, right all along, must move the track back.
+    # The short mean chk crosses P/2 and 4.5 of its sigma within a few arrivals, against the
+    # variance learnt before the slip: median 3 and 5 arrivals (40 and 32 of 40 within 10). At 6
+    # sigma (before) 5 and 17 (33 and 16 of 40; the twin's seed 2 at 12.5 s: 11 arrivals off);
+    # learnt from every arrival (the rule before that) the slip widened the variance 2-3 times
+    # in as many and chk never got there: the track stayed off until the long mean amb crossed
+    # P/2, median 20 arrivals at 0.29 P (6 of 40 within 10)
     truth = 300000
-    took = []
-    for seed in range(40):
-        rng = np.random.default_rng(seed)
-        trk = track.Track(PER, OFF)
-        for _ in range(60):
-            trk.step(True, truth % PER, truth - OFF + int(rng.normal(0, noise)))
-        assert trk.settled
-        last = off = 0
-        for t in range(60):
-            pred = truth + PER if t < 3 else last
-            last = trk.step(True, truth % PER, truth - OFF + int(rng.normal(0, noise)), pred,
-                            trk.var_q8 // 4)
-            if last != truth:
-                off = t + 1
-        took.append(off)
-    took = np.array(took)
-    assert np.median(took) <= 6 and np.mean(took <= 10) >= 0.8, sorted(took)
+    for sigma, median, within in ((0.29, 4, 1.0), (0.4, 6, 0.7)):
+        noise = int(sigma * PER)
+        took = []
+        for seed in range(40):
+            rng = np.random.default_rng(seed)
+            trk = track.Track(PER, OFF)
+            for _ in range(60):
+                trk.step(True, truth % PER, truth - OFF + int(rng.normal(0, noise)))
+            assert trk.settled
+            last = off = 0
+            for t in range(60):
+                pred = truth + PER if t < 3 else last
+                last = trk.step(True, truth % PER, truth - OFF + int(rng.normal(0, noise)),
+                                pred, trk.var_q8 // 4)
+                if last != truth:
+                    off = t + 1
+            took.append(off)
+        took = np.array(took)
+        assert np.median(took) <= median and np.mean(took <= 10) >= within, (sigma, sorted(took))

@@ -159,9 +159,12 @@ class Track:
             e -= k * per
             self.moved = k
             self.chk_q8 = 0
-        elif sure and (h > per >> 1 or h < -(per >> 1)) and 7 * h * h > 36 * self.var_q8:
-            # chk beyond P/2 and 6 of its sigma: the picks have been a period off for arrivals
-            # in a row (a slip the outside prediction followed): this arrival and x- move by k P
+        elif sure and (h > per >> 1 or h < -(per >> 1)) and 7 * h * h > 20 * self.var_q8:
+            # chk beyond P/2 and 4.5 of its sigma (its variance ~ var / 7): the picks have been
+            # a period off for arrivals in a row (a slip the outside prediction followed): this
+            # arrival and x- move by k P. P/2 is the bound for var under (P/3)^2; 6 sigma kept
+            # the noisier tracks (0.3-0.4 P) off for 10-20 arrivals, amb drifting towards the
+            # slip as chk climbed
             k = 1 if h > 0 else -1
             idx += k * per
             e -= k * per
