@@ -104,7 +104,11 @@ def heap(sc, rows):
     gc.collect()
     return b - a, gc.mem_alloc() - a
 
+# net: the least of 3 rounds. A block kept by every round is a leak; one round's 32 B was seen
+# with the checkout at another path (a stale word the conservative collector took for a pointer)
 gross, net = heap(sc, rows)
+for _ in range(2):
+    net = min(net, heap(sc, rows)[1])
 print(gross, net)
 """
 
