@@ -36,6 +36,21 @@ def test_bad_trajectory_files_are_one_line_and_exit_2(capsys, tmp_path, text, me
     assert err.startswith("usloc drive: error: %s: " % path) and message in err, err
 
 
+def test_a_tag_app_that_does_not_start_is_one_line_and_exit_2(capsys, monkeypatch):
+    # the virtual board left at its REPL (nothing deployed: an app that did not start or stopped
+    # at once looks so from its port): no fix within FIRST_FIX_S is an error, not a table of
+    # zeros (it had been "period_slips 0", exit 0)
+    from usloc_desktop.board import deploy
+
+    monkeypatch.setattr(deploy, "deploy", lambda *a, **k: None)
+    monkeypatch.setattr(drive, "FIRST_FIX_S", 3.0)
+    rc, out, err = run_cli(capsys, "drive", "--seconds", "2", "--seed", "1")
+    assert (rc, out) == (2, "") and err.count("\n") == 1, (rc, out, err)
+    assert err.startswith("usloc drive: error: the tag app on the virtual board gave no fix in "
+                          "3 s"), err
+    assert "monitor: 0 records" in err, err
+
+
 def test_a_trajectory_file_is_linear_between_rows_and_lasts_the_file(tmp_path):
     path = tmp_path / "t.csv"
     path.write_text("t_s,x_mm,y_mm\n0.5,800,400\n1.5,1000,600\n\n3.5,1000,400\n")

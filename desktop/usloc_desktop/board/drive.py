@@ -32,8 +32,16 @@ PATHS = ("line", "ellipse", "circle", "square", "stop-and-go")
 HALF_PERIOD_MM = 4.3  # half a 40 kHz period at 20 C: a range further off is a period slip
 
 
+FIRST_FIX_S = 30.0  # the deployed tag app's first fix, or it did not start (the twin: ~1 s)
+
+
 class TrajectoryError(InputError):
     """A trajectory file that cannot be driven: one line, exit code 2."""
+
+
+class DriveError(InputError):
+    """The tag app on the virtual board gave no fix (it did not start: a traceback on its port),
+    so there are no figures: one line, exit code 2, not a table of zeros."""
 
 
 class Path:
@@ -227,7 +235,7 @@ def kf_on_fixes(t_s, xyz, q=None, r_mm=3.0):
 def drive(world_site, cal_path, path, seed=0, range_epoch="arrival", fix_s=0.04123, log=None):
     """The tag app deployed (the calibrated site at cal_path) on a virtual board whose world
     (world_site, seed) moves the robot along path; returns (fix records, filtered records,
-    the frames served)."""
+    the frames served). DriveError if no fix came within FIRST_FIX_S."""
     import os
     import tempfile
 
@@ -243,12 +251,17 @@ def drive(world_site, cal_path, path, seed=0, range_epoch="arrival", fix_s=0.041
             deploy(board.device, cal_path,
                    tag_options={"fixes": fixes, "range_epoch": range_epoch},
                    log=log or (lambda m: None))
-            recs = Monitor(board.device).run(count=2 * fixes, seconds=60 + 2 * path.duration_s,
-                                             kinds=("fix", "filtered"))
+            mon = Monitor(board.device)
+            recs = mon.run(count=2 * fixes, seconds=60 + 2 * path.duration_s,
+                           kinds=("fix", "filtered"), first_s=FIRST_FIX_S)
         finally:
             board.close()
             server.close()
     fix = [r for r in recs if r["type"] == "fix"]
+    if not fix:
+        raise DriveError("the tag app on the virtual board gave no fix in %g s: it did not start "
+                         "or stopped at once (%s; a traceback is such garbage)"
+                         % (FIRST_FIX_S, mon.summary()))
     kf = {r["seq"]: r for r in recs if r["type"] == "filtered"}
     return fix, kf, list(server.served)
 

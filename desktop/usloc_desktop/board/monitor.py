@@ -114,15 +114,19 @@ class Monitor:
                 time.sleep(0.2)
         return None
 
-    def run(self, count=None, seconds=None, kinds=("fix",)):
-        """Until `count` records of `kinds`, `seconds`, or stop; returns the records of kinds."""
+    def run(self, count=None, seconds=None, kinds=("fix",), first_s=None):
+        """Until `count` records of `kinds`, `seconds`, or stop; returns the records of kinds.
+        first_s: or until first_s pass without the first of them (an app that never started)."""
         import serial
 
-        end = None if seconds is None else time.monotonic() + seconds
+        start = time.monotonic()
+        end = None if seconds is None else start + seconds
         got = []
         s = self._open(end)
         while s is not None and not self.stop:
-            if end is not None and time.monotonic() > end:
+            now = time.monotonic()
+            if end is not None and now > end or first_s is not None and not got and \
+                    now - start > first_s:
                 break
             try:
                 data = s.read(4096)
