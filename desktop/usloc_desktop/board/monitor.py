@@ -125,8 +125,8 @@ class Monitor:
         s = self._open(end)
         while s is not None and not self.stop:
             now = time.monotonic()
-            if end is not None and now > end or first_s is not None and not got and \
-                    now - start > first_s:
+            if (end is not None and now > end) or (first_s is not None and not got
+                                                   and now - start > first_s):
                 break
             try:
                 data = s.read(4096)
