@@ -1,6 +1,7 @@
 """`usloc drive` and its paths: the tag app on a virtual board driven through the twin, its
 $USLOC and $USKF records equal to the same tag code on CPython fed the same frames; the built-in
-paths' speeds and accelerations; bad trajectory files are one line and exit 2."""
+paths' speeds and accelerations; an uneven floor the tag rides; bad trajectory files and floors
+are one line and exit 2."""
 import math
 import sys
 
@@ -34,6 +35,13 @@ def test_bad_trajectory_files_are_one_line_and_exit_2(capsys, tmp_path, text, me
     rc, out, err = run_cli(capsys, "drive", "--trajectory", str(path))
     assert (rc, out) == (2, "") and err.count("\n") == 1, err
     assert err.startswith("usloc drive: error: %s: " % path) and message in err, err
+
+
+@pytest.mark.parametrize("value", ["-1", "60", "nan"])
+def test_a_floor_out_of_range_is_one_line_and_exit_2(capsys, value):
+    rc, out, err = run_cli(capsys, "drive", "--floor-mm", value)
+    assert (rc, out) == (2, "") and err.count("\n") == 1, err
+    assert err.startswith("usloc drive: error: --floor-mm must be in [0, 50] mm, got "), err
 
 
 def test_a_tag_app_that_does_not_start_is_one_line_and_exit_2(capsys, monkeypatch):
@@ -94,6 +102,49 @@ def test_builtin_paths_keep_their_speeds_accelerations_and_the_coverage():
     assert 1800 < np.median(a[a > 500]) < 2200 and a.max() < 2600  # chords: +-25 % locally
     p = drive.builtin("ellipse", s, 0.0, 5.0)
     assert p.position(0) == p.position(4e6)  # standing still
+
+
+def test_an_uneven_floor_lifts_the_tag_by_its_formula_on_every_path(tmp_path):
+    # --floor-mm A: z = plane + A sin(2 pi x / W) sin(2 pi y / W), W = 1 m, on built-in paths
+    # and trajectory files alike; the ellipse at 1 m/s spans most of +-A
+    s = sitemod.preset("paper")
+    k = 2 * math.pi / drive.FLOOR_WAVE_MM
+    csv = tmp_path / "t.csv"
+    csv.write_text("t_s,x_mm,y_mm\n0,800,400\n2,1000,600\n")
+    for p in (drive.builtin("ellipse", s, 1000.0, 6.0, 2.0), drive.load_csv(str(csv), s, 2.0)):
+        z = []
+        for t in np.arange(0.0, 2.0, 0.01):
+            x, y, zt = p.position(t * 1e6)
+            assert zt == pytest.approx(2720.0 + 2.0 * math.sin(k * x) * math.sin(k * y),
+                                       abs=1e-9)
+            z.append(zt - 2720.0)
+        assert max(np.abs(z)) <= 2.0
+    assert np.ptp(z) > 0.5 and drive.builtin("line", s, 1000.0, 6.0).floor_mm == 0.0
+    p = drive.builtin("ellipse", s, 1000.0, 6.0, 2.0)
+    assert np.ptp([p.position(t * 1e6)[2] for t in np.arange(0.0, 6.0, 0.01)]) > 3.0
+
+
+def test_the_board_rides_an_uneven_floor(tmp_path):
+    # 4 s on the ellipse at 1 m/s over a floor uneven by +-2 mm: the truth is the floor, the
+    # filter's z nearer it than a flat floor, its xy under the least-squares fixes', no slip
+    from usloc_desktop.cli.monitor import calibrated_site
+    from usloc_desktop.twin.world import World
+
+    site = sitemod.preset("paper")
+    cal = str(tmp_path / "site.json")
+    calibrated_site(site, 3, cal)
+    path = drive.builtin("ellipse", site, 1000.0, 4.0, 2.0)
+    fix, kf, served = drive.drive(site, cal, path, seed=2)
+    fig = drive.evaluate(World(site, seed=2), path, fix, kf, served)
+    # the filter's z against a flat floor, over the same records as fig's (its settled ones)
+    settled = [q for r, q in ((r, kf.get(r["seq"])) for r in fix[fig["settling_fixes"]:])
+               if q and q["running"]]
+    flat = float(np.sqrt(np.mean([(q["z_mm"] - 2720.0) ** 2 for q in settled])))
+    print("floor +-2 mm, 1 m/s, 4 s: filter z rms %.2f mm against the floor, %.2f against a "
+          "flat one; xy %.2f, lsq xy %.2f" % (fig["z_rms_mm"], flat, fig["xy_rms_mm"],
+                                              fig["lsq_xy_rms_mm"]))
+    assert fig["z_rms_mm"] < 0.8 * flat, (fig, flat)
+    assert fig["xy_rms_mm"] < fig["lsq_xy_rms_mm"] and fig["period_slips"] == 0, fig
 
 
 def test_a_frame_is_rendered_where_the_robot_is_when_the_burst_reaches_it():

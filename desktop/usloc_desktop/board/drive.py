@@ -8,7 +8,8 @@ back through the beacons' centroid, braking and starting at 2 m/s^2 at each end)
 (the demo's), `circle`, `square` (1.2 m a side, 90 degree turns at full speed on arcs taken
 at 2 m/s^2 sideways), `stop-and-go` (the square's corners sharp, a stop of 0.5 s at each,
 braking and starting at 2 m/s^2). `load_csv`
-reads `t_s,x_mm,y_mm` rows (a header line).
+reads `t_s,x_mm,y_mm` rows (a header line). Either over a flat floor (the site's plane_z_mm) or
+one uneven by up to +-floor_mm (`usloc drive --floor-mm`: the tag rides it, Path).
 
 Each fix's truth: the least-squares fix ($USLOC) against the robot at the mean of its ranges'
 instants (each burst's arrival at the tag, as the world renders it: world_server.arrival_us);
@@ -30,6 +31,9 @@ DWELL_S = 0.5  # stop-and-go: the stop at each corner
 SAMPLE_S = 0.002  # built-in paths sampled every 2 ms, linear between
 PATHS = ("line", "ellipse", "circle", "square", "stop-and-go")
 HALF_PERIOD_MM = 4.3  # half a 40 kHz period at 20 C: a range further off is a period slip
+# Path's uneven floor: one wave a metre along x and y (DIN 18202's flatness tolerance for finished
+# floors is 4 mm under a 1 m straightedge)
+FLOOR_WAVE_MM = 1000.0
 
 
 FIRST_FIX_S = 30.0  # the deployed tag app's first fix, or it did not start (the twin: ~1 s)
@@ -45,19 +49,24 @@ class DriveError(InputError):
 
 
 class Path:
-    """Samples (t_s, x_mm, y_mm) at z_mm; linear between, the last held after the end."""
+    """Samples (t_s, x_mm, y_mm) at z_mm; linear between, the last held after the end. floor_mm:
+    the floor under the robot uneven by up to +-floor_mm, z_mm + floor_mm sin(2 pi x / W)
+    sin(2 pi y / W), W = FLOOR_WAVE_MM (the tag rides it; 0: flat)."""
 
-    def __init__(self, t_s, x_mm, y_mm, z_mm):
+    def __init__(self, t_s, x_mm, y_mm, z_mm, floor_mm=0.0):
         self.t = np.asarray(t_s, float)
         self.x = np.asarray(x_mm, float)
         self.y = np.asarray(y_mm, float)
         self.z_mm = float(z_mm)
+        self.floor_mm = float(floor_mm)
         self.duration_s = float(self.t[-1] - self.t[0])
 
     def position(self, t_us):
         t = self.t[0] + t_us * 1e-6
-        return (float(np.interp(t, self.t, self.x)), float(np.interp(t, self.t, self.y)),
-                self.z_mm)
+        x = float(np.interp(t, self.t, self.x))
+        y = float(np.interp(t, self.t, self.y))
+        k = 2.0 * math.pi / FLOOR_WAVE_MM
+        return x, y, self.z_mm + self.floor_mm * math.sin(k * x) * math.sin(k * y)
 
 
 def _centre(site):
@@ -118,14 +127,19 @@ def _polyline(points, v, seconds, stops):
     return np.concatenate(ts), np.concatenate(xs), np.concatenate(ys)
 
 
-def builtin(name, site, speed_mm_s, seconds):
-    """A built-in path (PATHS) about the beacons' centroid, inside the triple coverage."""
+def builtin(name, site, speed_mm_s, seconds, floor_mm=0.0):
+    """A built-in path (PATHS) about the beacons' centroid, inside the triple coverage, over a
+    floor uneven by up to +-floor_mm (Path)."""
     cx, cy = _centre(site)
     z = site.plane_z_mm if site.plane_z_mm is not None else 2720.0
     r = _radius(site, 0.3)
     v = speed_mm_s
+
+    def path(t, x, y):
+        return Path(t, x, y, z, floor_mm)
+
     if v == 0.0:
-        return Path([0.0, seconds], [cx, cx], [cy, cy], z)
+        return path([0.0, seconds], [cx, cx], [cy, cy])
     if name in ("circle", "ellipse"):
         xs = [b.x_mm for b in site.beacons]
         ys = [b.y_mm for b in site.beacons]
@@ -135,10 +149,10 @@ def builtin(name, site, speed_mm_s, seconds):
         circ = math.pi * (3 * (ax + ay) - math.sqrt((3 * ax + ay) * (ax + 3 * ay)))
         t = np.arange(0.0, seconds + SAMPLE_S, SAMPLE_S)
         w = 2 * math.pi * v / circ
-        return Path(t, cx + ax * np.cos(w * t), cy + ay * np.sin(w * t), z)
+        return path(t, cx + ax * np.cos(w * t), cy + ay * np.sin(w * t))
     if name == "line":
         pts = [(cx - 1.5 * r, cy), (cx + 1.5 * r, cy)]
-        return Path(*_polyline(pts, v, seconds, True), z)
+        return path(*_polyline(pts, v, seconds, True))
     h = 2 * r  # square paths: 1.2 m a side on the paper's site, inside the triple coverage
     if name == "square":
         # 90 degree turns at full speed on arcs of radius v^2 / ACCEL (2 m/s^2 sideways), at
@@ -150,10 +164,10 @@ def builtin(name, site, speed_mm_s, seconds):
             a0 = -math.pi / 2 + k * math.pi / 2
             for a in np.linspace(a0, a0 + math.pi / 2, 96):
                 pts.append((ox + rc * math.cos(a), oy + rc * math.sin(a)))
-        return Path(*_polyline(pts, v, seconds, False), z)
+        return path(*_polyline(pts, v, seconds, False))
     if name == "stop-and-go":
         pts = [(cx - h, cy - h), (cx + h, cy - h), (cx + h, cy + h), (cx - h, cy + h)]
-        return Path(*_polyline(pts, v, seconds, True), z)
+        return path(*_polyline(pts, v, seconds, True))
     raise InputError("--path: one of %s, got %r" % (", ".join(PATHS), name))
 
 
@@ -168,8 +182,9 @@ def _row(path, n, row):
     return v
 
 
-def load_csv(path, site):
-    """t_s,x_mm,y_mm rows after a header line; TrajectoryError (one line) if unusable."""
+def load_csv(path, site, floor_mm=0.0):
+    """t_s,x_mm,y_mm rows after a header line (over a floor uneven by up to +-floor_mm: Path);
+    TrajectoryError (one line) if unusable."""
     try:
         with open(path, newline="") as f:
             rows = list(csv.reader(f))
@@ -195,7 +210,7 @@ def load_csv(path, site):
     if a[-1, 0] - a[0, 0] < 1.0:
         raise TrajectoryError("%s: lasts %g s; a drive needs at least 1 s"
                               % (path, a[-1, 0] - a[0, 0]))
-    return Path(a[:, 0], a[:, 1], a[:, 2], z)
+    return Path(a[:, 0], a[:, 1], a[:, 2], z, floor_mm)
 
 
 def kf_on_fixes(t_s, xyz, q=None, r_mm=3.0):
