@@ -2,6 +2,7 @@
 $USLOC and $USKF records equal to the same tag code on CPython fed the same frames; the built-in
 paths' speeds and accelerations; an uneven floor the tag rides; bad trajectory files and floors
 are one line and exit 2."""
+import json
 import math
 import sys
 
@@ -145,6 +146,30 @@ def test_the_board_rides_an_uneven_floor(tmp_path):
                                               fig["lsq_xy_rms_mm"]))
     assert fig["z_rms_mm"] < 0.8 * flat, (fig, flat)
     assert fig["xy_rms_mm"] < fig["lsq_xy_rms_mm"] and fig["period_slips"] == 0, fig
+
+
+def test_a_beacon_over_the_middle_leaves_the_paths_and_no_room_is_one_line_and_exit_2(
+        capsys, tmp_path):
+    # the paths' size is from the beacons round the centroid: one hung over the middle (the
+    # paper's three and a fourth at their centroid) had made it 0 mm, every leg empty and
+    # builtin loop for ever; beacons all within a few mm of each other have no room at all
+    paper = sitemod.preset("paper")
+    four = sitemod.preset("paper")
+    four.beacons.append(sitemod.Beacon(4, 900.0, 500.0, 0.0))
+    for name in drive.PATHS:
+        a, b = drive.builtin(name, paper, 1000.0, 6.0), drive.builtin(name, four, 1000.0, 6.0)
+        assert [a.position(t * 1e5) for t in range(60)] == [b.position(t * 1e5)
+                                                          for t in range(60)], name
+    tight = sitemod.preset("paper")
+    for b, (x, y) in zip(tight.beacons, ((0.0, 0.0), (10.0, 0.0), (5.0, 8.0))):
+        b.x_mm, b.y_mm = x, y
+    site = tmp_path / "tight.json"
+    site.write_text(json.dumps(tight.to_dict()))
+    rc, out, err = run_cli(capsys, "drive", "--site", str(site), "--path", "square")
+    assert (rc, out) == (2, "") and err.count("\n") == 1, err
+    assert err.startswith("usloc drive: error: --path: the site's beacons are within 5 mm of "
+                          "their centroid: no room for a built-in path"), err
+    assert drive.builtin("square", tight, 0.0, 5.0).position(0)[:2] == (5.0, 8.0 / 3)
 
 
 def test_a_frame_is_rendered_where_the_robot_is_when_the_burst_reaches_it():

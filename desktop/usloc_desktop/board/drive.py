@@ -31,6 +31,7 @@ DWELL_S = 0.5  # stop-and-go: the stop at each corner
 SAMPLE_S = 0.002  # built-in paths sampled every 2 ms, linear between
 PATHS = ("line", "ellipse", "circle", "square", "stop-and-go")
 HALF_PERIOD_MM = 4.3  # half a 40 kHz period at 20 C: a range further off is a period slip
+MIN_RADIUS_MM = 50.0  # a built-in path's radius (0.3 of the coverage's), at least
 # Path's uneven floor: one wave a metre along x and y (DIN 18202's flatness tolerance for finished
 # floors is 4 mm under a 1 m straightedge)
 FLOOR_WAVE_MM = 1000.0
@@ -76,8 +77,16 @@ def _centre(site):
 
 
 def _radius(site, frac):
+    # frac of the distance from the beacons' centroid to the nearest beacon round it: the edge
+    # of the triple coverage (a beacon within a quarter of the farthest one's distance hangs over
+    # the middle, not the edge: a radius from it had made every leg 0 mm and `_polyline` loop)
     cx, cy = _centre(site)
-    return frac * min(math.hypot(b.x_mm - cx, b.y_mm - cy) for b in site.beacons)
+    d = [math.hypot(b.x_mm - cx, b.y_mm - cy) for b in site.beacons]
+    r = frac * min(v for v in d if 4 * v > max(d)) if max(d) > 0.0 else 0.0
+    if r < MIN_RADIUS_MM:
+        raise InputError("--path: the site's beacons are within %.0f mm of their centroid: no "
+                         "room for a built-in path (--trajectory)" % (r / frac))
+    return r
 
 
 def _ramp_s(length, v, a=ACCEL_MM_S2):
@@ -132,7 +141,6 @@ def builtin(name, site, speed_mm_s, seconds, floor_mm=0.0):
     floor uneven by up to +-floor_mm (Path)."""
     cx, cy = _centre(site)
     z = site.plane_z_mm if site.plane_z_mm is not None else 2720.0
-    r = _radius(site, 0.3)
     v = speed_mm_s
 
     def path(t, x, y):
@@ -140,6 +148,7 @@ def builtin(name, site, speed_mm_s, seconds, floor_mm=0.0):
 
     if v == 0.0:
         return path([0.0, seconds], [cx, cx], [cy, cy])
+    r = _radius(site, 0.3)
     if name in ("circle", "ellipse"):
         xs = [b.x_mm for b in site.beacons]
         ys = [b.y_mm for b in site.beacons]
