@@ -172,6 +172,29 @@ def test_a_beacon_over_the_middle_leaves_the_paths_and_no_room_is_one_line_and_e
     assert drive.builtin("square", tight, 0.0, 5.0).position(0)[:2] == (5.0, 8.0 / 3)
 
 
+def test_the_readme_table_tool_spans_each_cell_over_the_seeds():
+    # tools/drive_table.py: each cell min-max over the seeds at the README's precision, one
+    # figure when they read the same; each seed's rms and slips last; its --seeds / --rows
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("drive_table",
+                                                  ROOT + "/tools/drive_table.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    keys = [k for _, k, _ in tool.COLUMNS]
+    a = dict.fromkeys(keys, 1.0) | {"xy_rms_mm": 2.134, "period_slips": 1, "z_rms_mm": 0.251}
+    b = dict.fromkeys(keys, 1.0) | {"xy_rms_mm": 2.41, "period_slips": 2, "z_rms_mm": 0.254}
+    lines = tool.table([("square 1.0 m/s", "square", 1.0)], {("square", 1.0): {2: b, 1: a}})
+    assert lines[0].count("|") == lines[1].count("|") == len(tool.COLUMNS) + 3
+    assert lines[2] == ("| square 1.0 m/s | 2.1-2.4 | 1.0 | 1.0 | 0.25 | 1-2 | 1 | 1 | 1.0 | 1.0 "
+                        "| 1.00 | 1.0 | 2.13 (1), 2.41 (2) |")
+    assert tool.seeds_arg("6-10") == [6, 7, 8, 9, 10] and tool.seeds_arg("1,3") == [1, 3]
+    assert tool.rows_arg("square:1.0,ellipse:0") == [("square 1.0 m/s", "square", 1.0),
+                                                     ("standing", "ellipse", 0.0)]
+    with pytest.raises(SystemExit):
+        tool.main(["--seeds", "one"])
+
+
 def test_a_frame_is_rendered_where_the_robot_is_when_the_burst_reaches_it():
     # a line at 2 m/s straight away from beacon 1 (x along the line, z fixed): the burst
     # emitted at te catches the tag at t with c (t - te) = |p(t) - b|, here
