@@ -2,7 +2,7 @@
 """The README's `usloc drive` table: each row's path and speed driven once per seed (`usloc drive
 --json`, two at a time: each is a virtual board), then one markdown row per path, every cell the
 min-max over the seeds, and each seed's filter xy rms and period slips (what the README's
-"target" column quotes). About 2.5 minutes for the six rows and seeds 1-5 on 2 cores.
+"target" column quotes). About 1.5 minutes for the six rows and seeds 1-5 on 2 cores.
 
     .venv/bin/python tools/drive_table.py                        # the README's table
     .venv/bin/python tools/drive_table.py --floor-mm 2           # its floor table
