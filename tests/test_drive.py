@@ -105,7 +105,7 @@ def test_builtin_paths_keep_their_speeds_accelerations_and_the_coverage():
     assert p.position(0) == p.position(4e6)  # standing still
 
 
-def test_an_uneven_floor_lifts_the_tag_by_its_formula_on_every_path(tmp_path):
+def test_an_uneven_floor_lifts_the_tag_by_its_formula_on_paths_and_files(tmp_path):
     # --floor-mm A: z = plane + A sin(2 pi x / W) sin(2 pi y / W), W = 1 m, on built-in paths
     # and trajectory files alike; the ellipse at 1 m/s spans most of +-A
     s = sitemod.preset("paper")

@@ -35,6 +35,7 @@ MIN_RADIUS_MM = 50.0  # a built-in path's radius (0.3 of the coverage's), at lea
 # Path's uneven floor: one wave a metre along x and y (DIN 18202's flatness tolerance for finished
 # floors is 4 mm under a 1 m straightedge)
 FLOOR_WAVE_MM = 1000.0
+_FLOOR_K = 2.0 * math.pi / FLOOR_WAVE_MM  # its wavenumber, rad/mm
 
 
 FIRST_FIX_S = 30.0  # the deployed tag app's first fix, or it did not start (the twin: ~1 s)
@@ -66,8 +67,7 @@ class Path:
         t = self.t[0] + t_us * 1e-6
         x = float(np.interp(t, self.t, self.x))
         y = float(np.interp(t, self.t, self.y))
-        k = 2.0 * math.pi / FLOOR_WAVE_MM
-        return x, y, self.z_mm + self.floor_mm * math.sin(k * x) * math.sin(k * y)
+        return x, y, self.z_mm + self.floor_mm * math.sin(_FLOOR_K * x) * math.sin(_FLOOR_K * y)
 
 
 def _centre(site):
