@@ -137,9 +137,10 @@ def test_the_board_rides_an_uneven_floor(tmp_path):
     path = drive.builtin("ellipse", site, 1000.0, 4.0, 2.0)
     fix, kf, served = drive.drive(site, cal, path, seed=2)
     fig = drive.evaluate(World(site, seed=2), path, fix, kf, served)
-    # the filter's z against a flat floor, over the same records as fig's (its settled ones)
-    settled = [q for r, q in ((r, kf.get(r["seq"])) for r in fix[fig["settling_fixes"]:])
-               if q and q["running"]]
+    # the filter's z against a flat floor, over the records fig's figures take (from the first
+    # fix settled for both solvers on: drive.evaluate)
+    start = max(fig["settling_fixes"], fig["lsq_settling_fixes"])
+    settled = [q for q in (kf.get(r["seq"]) for r in fix[start:]) if q and q["running"]]
     flat = float(np.sqrt(np.mean([(q["z_mm"] - 2720.0) ** 2 for q in settled])))
     print("floor +-2 mm, 1 m/s, 4 s: filter z rms %.2f mm against the floor, %.2f against a "
           "flat one; xy %.2f, lsq xy %.2f" % (fig["z_rms_mm"], flat, fig["xy_rms_mm"],
