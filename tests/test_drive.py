@@ -149,6 +149,38 @@ def test_the_board_rides_an_uneven_floor(tmp_path):
     assert fig["xy_rms_mm"] < fig["lsq_xy_rms_mm"] and fig["period_slips"] == 0, fig
 
 
+def corridor():
+    """The paper's triangle and two more beacons continuing its lattice along x (1800 mm
+    apart, 1500 mm between the rows): a site a robot crosses from one beacon triple to the
+    next."""
+    d = sitemod.preset("paper").to_dict()
+    d["beacons"] += [{"id": 4, "x_mm": 2700.0, "y_mm": 1500.0, "z_mm": 0.0},
+                     {"id": 5, "x_mm": 3600.0, "y_mm": 0.0, "z_mm": 0.0}]
+    return sitemod.from_dict(d)
+
+
+def test_the_board_hands_over_between_beacons_without_a_slip(tmp_path):
+    # 10 s on the corridor's ellipse at 0.5 m/s: the tag changes its beacon triple as it goes,
+    # and each beacon taken up again starts its track on the filter's prediction of it, not on
+    # its first coarse estimates alone (usloc.track: 4 slips and 10 mm at most before)
+    from usloc_desktop.cli.monitor import calibrated_site
+    from usloc_desktop.twin.world import World
+
+    site = corridor()
+    cal = str(tmp_path / "site.json")
+    calibrated_site(site, 2, cal)
+    path = drive.builtin("ellipse", site, 500.0, 10.0)
+    fix, kf, served = drive.drive(site, cal, path, seed=1)
+    fig = drive.evaluate(World(site, seed=1), path, fix, kf, served)
+    triples = [tuple(sorted(b["id"] for b in r["beacons"])) for r in fix[1:]]  # after the scan
+    changes = sum(a != b for a, b in zip(triples, triples[1:]))
+    print("corridor, 0.5 m/s, 10 s: %d changes of the beacon triple (%d beacons); %s"
+          % (changes, len(set(sum(triples, ()))), fig))
+    assert changes >= 4 and len(set(sum(triples, ()))) == 5
+    assert fig["period_slips"] == 0 and fig["xy_max_mm"] < 6.0, fig
+    assert fig["xy_rms_mm"] < 0.5 * fig["lsq_xy_rms_mm"], fig
+
+
 def test_a_beacon_over_the_middle_leaves_the_paths_and_no_room_is_one_line_and_exit_2(
         capsys, tmp_path):
     # the paths' size is from the beacons round the centroid: one hung over the middle (the

@@ -105,3 +105,60 @@ print(out)
 """ % (PER, OFF, seq))
     assert got.strip() == str(want)
     assert any(m for _, _, m in want)  # a move made
+
+
+def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=8, var_q16=None):
+    """A beacon taken up again by a tag moving 1 m/s along it (30 samples a trigger): n
+    arrivals with coarse estimates coarse_sd_q8 rms off (768: 3 samples, the beam edge) and an
+    outside prediction pred_sd_q8 rms off handed at variance var_q16 (its own, if None; -1
+    pred_sd_q8: none). Returns (the track's arrivals - truth, the prediction's own periods)."""
+    rng = np.random.default_rng(seed)
+    trk = track.Track(PER, OFF)
+    got, want = [], []
+    for t in range(n):
+        s = 300000 + step_q8 * t
+        c = s - OFF + int(rng.normal(0, coarse_sd_q8))
+        e = int(rng.normal(0, max(pred_sd_q8, 1)))
+        if pred_sd_q8 < 0:
+            got.append(trk.step(True, s % PER, c) - s)
+        else:
+            v = pred_sd_q8 ** 2 if var_q16 is None else var_q16
+            got.append(trk.step(True, s % PER, c, s + e, v) - s)
+        want.append(int(np.floor((e + PER / 2) / PER)) * PER)  # the period nearest s + e
+    return got, want
+
+
+def test_an_acquiring_track_takes_a_sure_predictions_periods():
+    # a running filter's prediction 1 mm rms off (190 of samples x 256) places each of the
+    # acquisition's 5 arrivals on its own period; the coarse estimates alone (3 samples rms)
+    # put a start in motion a period off often
+    alone = placed = 0
+    for seed in range(200):
+        got, want = acquire(seed, 190, n=5)
+        assert got == want, seed
+        placed += np.count_nonzero(got)
+        alone += np.count_nonzero(acquire(seed, -1, n=5)[0])
+    print("arrivals a period off in 200 x 5: alone %d, placed %d" % (alone, placed))
+    assert placed == 0 and alone > 100
+
+
+def test_an_unsure_prediction_leaves_the_acquisition_to_the_coarse_estimates():
+    # handed at a variance of (P/3)^2 or more, the prediction places nothing: the acquisition is
+    # the coarse estimates' alone, arrival for arrival
+    for seed in range(20):
+        got = acquire(seed, 190, var_q16=(PER // 3) ** 2, n=5)[0]
+        assert got == acquire(seed, -1, n=5)[0]
+
+
+def test_a_sure_prediction_starts_the_acquisition_again():
+    # two arrivals gathered without a prediction (their coarse estimates a period long), then a
+    # sure one: the acquisition starts over from that arrival, on the prediction's period
+    trk = track.Track(PER, OFF)
+    s = 300000
+    for _ in range(2):
+        assert trk.step(True, s % PER, s - OFF + PER) == s + PER
+    assert trk.step(True, s % PER, s - OFF + PER, s + 100, 100 ** 2) == s
+    assert trk.count == 1 and not trk.locked
+    for _ in range(4):
+        assert trk.step(True, s % PER, s - OFF, s, 100 ** 2) == s
+    assert trk.locked and trk.step(True, s % PER, s - OFF) == s

@@ -9,10 +9,11 @@ then 1/settle) picks the period, 1/sqrt(n) steadier than one frame; its standard
 when that period is sure (`settled`).
 
 Acquiring (the first `acquire` arrivals): the phases unwrapped along the coarse estimates'
-slope. Locked: each phase takes the period nearest an alpha-beta prediction, pulled towards the
-frame's coarse estimate by their variances; a coarse estimate (near) a whole period off twice in
-a row is a carrier slip and moves the track at once; lost_after arrivals in a row that fail or
-disagree by more than 2 P reset it. Why the gains and thresholds are what they are:
+slope, or on the periods of an outside prediction sure to P/3 (sd; a beacon taken up again by a
+running filter). Locked: each phase takes the period nearest an alpha-beta prediction, pulled
+towards the frame's coarse estimate by their variances; a coarse estimate (near) a whole period
+off twice in a row is a carrier slip and moves the track at once; lost_after arrivals in a row
+that fail or disagree by more than 2 P reset it. Why the gains and thresholds are what they are:
 docs/twin.md, "Why the tracker and the detector are tuned as they are".
 
 Integers throughout (samples x 256): board-safe and allocation-free.
@@ -43,6 +44,7 @@ class Track:
         self.lost_after = lost_after
         self._acq = [0] * acquire  # acquiring: each arrival's coarse + offset,
         self._car = [0] * acquire  # and its phase onset, then its place on the carrier track
+        self._place_q16 = (period_q8 // self.PLACE_PER_SD) ** 2  # _gather
         self.reset()
 
     def reset(self):
@@ -59,6 +61,7 @@ class Track:
         self.margin_q8 = 0  # the last locked pick's distance to the period boundary (_pick)
         self.chk_q8 = 0  # short mean of the coarse residual e (step)
         self.moved = 0  # the last arrival moved by moved periods (chk beyond P/2), 0: not
+        self._placed = 0  # acquiring: arrivals placed by an outside prediction (_gather)
 
     def _acquire(self):
         # The arrivals so far as one carrier track: each phase onset on the period nearest the
@@ -71,9 +74,12 @@ class Track:
         a = self._acq
         car = self._car
         per = self.period_q8
+        placed = self._placed == n  # every arrival on a sure outside prediction's period
         s = _slope(a, n)
         own = False
-        if n > 2:
+        if placed:
+            s = 0
+        elif n > 2:
             mean = 0
             for t in range(n):
                 mean += a[t]
@@ -95,7 +101,7 @@ class Track:
         k = car[0]
         tot = a[0] - k
         for t in range(1, n):
-            k = pick_q8(car[t], k + s, per)
+            k = car[t] if placed else pick_q8(car[t], k + s, per)
             car[t] = k
             tot += a[t] - k
         amb = tot // n
@@ -104,7 +110,9 @@ class Track:
             r = a[t] - car[t] - amb
             ss += r * r
         self.var_q8 = ss // (n - 1) if n > 1 else 0
-        move = ((amb + (per >> 1)) // per) * per
+        # placed: the prediction's periods stand; a mean amb beyond P/2 (the coarse estimates'
+        # say otherwise) moves the track at its first locked arrival, as any locked track's
+        move = 0 if placed else ((amb + (per >> 1)) // per) * per
         self.amb_q8 = amb - move
         # moving, 2 arrivals: this one on the period nearest its own coarse estimate
         return pick_q8(k, a[1], per) if own else k + move
@@ -125,7 +133,7 @@ class Track:
             self.pos_q8 += self.vel_q8  # coast through the missing trigger
             return -1
         if not self.locked:
-            return self._gather(fine_q8, c)
+            return self._gather(fine_q8, c, pred_q8, pred_var_q16)
         pred = self.pos_q8 + self.vel_q8  # prediction x- = x + v
         idx = self._pick(fine_q8, c, pred, pred_q8, pred_var_q16)
         e = c - idx - self.amb_q8  # residual of coarse - carrier against its mean amb
@@ -206,10 +214,19 @@ class Track:
         if 4 * abs(h) <= self.period_q8 or 7 * h * h <= 9 * self.var_q8:
             self.var_q8 += (e * (e - e // n) - self.var_q8) // n
 
-    def _gather(self, fine_q8, c):
-        # acquiring: one more arrival, the track so far (_acquire); locked after `acquire`
+    def _gather(self, fine_q8, c, pred_q8, pred_var_q16):
+        # acquiring: one more arrival, the track so far (_acquire); locked after `acquire`. An
+        # outside prediction whose sd is under P / PLACE_PER_SD places the arrival on its
+        # period: a beacon taken up again by a running filter (a handover between beacons) is
+        # predicted to a mm or two, where one coarse estimate at the beam edge is 3-4 mm rms off
+        # (why P/3: docs/twin.md, "Why the tracker and the detector are tuned as they are")
         per = self.period_q8
         self.bad = 0
+        if 0 <= pred_q8 and pred_var_q16 < self._place_q16:
+            fine_q8 = pick_q8(fine_q8, pred_q8, per)
+            if self._placed < self.count:  # the arrivals before, unwrapped on coarse
+                self.count = self._placed = 0  # estimates alone, give way: start from this one
+            self._placed += 1
         self._acq[self.count] = c
         self._car[self.count] = fine_q8
         self.count += 1
@@ -257,6 +274,7 @@ class Track:
         return idx
 
     SURE_Z2 = 9
+    PLACE_PER_SD = 3
 
     def _judge(self):
         # settled: locked, and the mean's distance to the nearest period boundary (per/2) over
