@@ -111,7 +111,8 @@ def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=8, var_q16=None)
     """A beacon taken up again by a tag moving 1 m/s along it (30 samples a trigger): n
     arrivals with coarse estimates coarse_sd_q8 rms off (768: 3 samples, the beam edge) and an
     outside prediction pred_sd_q8 rms off handed at variance var_q16 (its own, if None; -1
-    pred_sd_q8: none). Returns (the track's arrivals - truth, the prediction's own periods)."""
+    pred_sd_q8: none). Returns (the track's arrivals - truth, the periods a placing picks: the
+    one nearest pred + w (coarse - pred), w = v / (v + (P/4)^2), in floats)."""
     rng = np.random.default_rng(seed)
     trk = track.Track(PER, OFF)
     got, want = [], []
@@ -119,19 +120,23 @@ def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=8, var_q16=None)
         s = 300000 + step_q8 * t
         c = s - OFF + int(rng.normal(0, coarse_sd_q8))
         e = int(rng.normal(0, max(pred_sd_q8, 1)))
+        v = pred_sd_q8 ** 2 if var_q16 is None else var_q16
         if pred_sd_q8 < 0:
             got.append(trk.step(True, s % PER, c) - s)
         else:
-            v = pred_sd_q8 ** 2 if var_q16 is None else var_q16
             got.append(trk.step(True, s % PER, c, s + e, v) - s)
-        want.append(int(np.floor((e + PER / 2) / PER)) * PER)  # the period nearest s + e
+        d = c + OFF - s - e  # coarse - prediction; beyond 4 sigma of both: astray, not weighed
+        t = v + (PER / 4) ** 2
+        point = e + (0.0 if abs(d) > 4 * np.sqrt(t) else v / t * d)
+        want.append(int(np.floor(point / PER + 0.5)) * PER)
     return got, want
 
 
 def test_an_acquiring_track_takes_a_sure_predictions_periods():
     # a running filter's prediction 1 mm rms off (190 of samples x 256) places each of the
-    # acquisition's 5 arrivals on its own period; the coarse estimates alone (3 samples rms)
-    # put a start in motion a period off often
+    # acquisition's 5 arrivals, weighed with the frame's coarse estimate (3 samples rms): on
+    # the true period every time; the coarse estimates alone put a start in motion a period
+    # off often
     alone = placed = 0
     for seed in range(200):
         got, want = acquire(seed, 190, n=5)
@@ -140,6 +145,14 @@ def test_an_acquiring_track_takes_a_sure_predictions_periods():
         alone += np.count_nonzero(acquire(seed, -1, n=5)[0])
     print("arrivals a period off in 200 x 5: alone %d, placed %d" % (alone, placed))
     assert placed == 0 and alone > 100
+    # a prediction 2 mm rms off (400, handed at its variance: w 1/2): some picks a period off,
+    # the same ones as the float reference's
+    off = 0
+    for seed in range(200):
+        got, want = acquire(seed, 400, n=5)
+        assert got == want, seed
+        off += np.count_nonzero(want)
+    assert off > 20, off
 
 
 def test_an_unsure_prediction_leaves_the_acquisition_to_the_coarse_estimates():
@@ -162,3 +175,15 @@ def test_a_sure_prediction_starts_the_acquisition_again():
     for _ in range(4):
         assert trk.step(True, s % PER, s - OFF, s, 100 ** 2) == s
     assert trk.locked and trk.step(True, s % PER, s - OFF) == s
+
+
+def test_a_placed_arrival_has_a_margin_and_a_coarse_estimate_astray_is_not_weighed():
+    s = 300000
+    # the prediction 700 from the truth, sure: the truth's period, 100 from the boundary (the tag
+    # fuses a pick under P/6 from it as ambiguous, as a locked one)
+    trk = track.Track(PER, OFF)
+    assert trk.step(True, s % PER, s - OFF, s + 700, 0) == s and trk.margin_q8 == 100
+    # a coarse estimate 1.6 periods off a prediction of sd 400: beyond 4 sigma of both, not
+    # weighed (weighed at 1/2 it would put the arrival a period on)
+    trk = track.Track(PER, OFF)
+    assert trk.step(True, s % PER, s - OFF + 2560, s + 178, 400 ** 2) == s

@@ -216,14 +216,22 @@ class Track:
 
     def _gather(self, fine_q8, c, pred_q8, pred_var_q16):
         # acquiring: one more arrival, the track so far (_acquire); locked after `acquire`. An
-        # outside prediction whose sd is under P / PLACE_PER_SD places the arrival on its
-        # period: a beacon taken up again by a running filter (a handover between beacons) is
-        # predicted to a mm or two, where one coarse estimate at the beam edge is 3-4 mm rms off
-        # (why P/3: docs/twin.md, "Why the tracker and the detector are tuned as they are")
+        # outside prediction whose sd is under P / PLACE_PER_SD places the arrival: a beacon
+        # taken up again by a running filter (a handover between beacons) is predicted to a mm
+        # or two, where one coarse estimate at the beam edge is 3-4 mm rms off. The period
+        # nearest pred + w (c - pred), w = pv / (pv + (P/4)^2): the frame's coarse estimate
+        # weighed at about the spread measured for arrivals being acquired, unless it is beyond
+        # 4 sigma of both (astray: an echo, the beam edge's tail; why these bounds: docs/twin.md,
+        # "Why the tracker and the detector are tuned as they are")
         per = self.period_q8
         self.bad = 0
         if 0 <= pred_q8 and pred_var_q16 < self._place_q16:
-            fine_q8 = pick_q8(fine_q8, pred_q8, per)
+            t = pred_var_q16 + (per >> 2) * (per >> 2)
+            d = c - pred_q8
+            w = 0 if abs(d) > 4 * isqrt(t) else (pred_var_q16 << 8) // t
+            point = pred_q8 + ((d * w) >> 8)
+            fine_q8 = pick_q8(fine_q8, point, per)
+            self.margin_q8 = (per >> 1) - abs(fine_q8 - point)  # as a locked pick's (_pick)
             if self._placed < self.count:  # the arrivals before, unwrapped on coarse
                 self.count = self._placed = 0  # estimates alone, give way: start from this one
             self._placed += 1
