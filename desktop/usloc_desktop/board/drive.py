@@ -306,7 +306,10 @@ def evaluate(world, path, fix, kf, served):
     mean of their ranges' arrivals (lsq_), the bolt-on Kalman filter on them (pkf_); errors are
     taken from the first settled fix on (settling_fixes: the fixes before it), and so are the
     period slips (settling_period_slips: those in the fixes before it, which the tag marked
-    settled 0: "may be one period off", docs/protocol.md)."""
+    settled 0: "may be one period off", docs/protocol.md). Fixes whose ranges arrived after the
+    path's end are left out: the robot held there stopped at once, as none can (the tag's fix
+    count is the path's duration over a fix period, and a site whose first scan ranges many
+    beacons runs a few fixes past it)."""
     i = 0
     slips = []  # per fix record: its ranges a period off the truth
     rows = []
@@ -314,14 +317,16 @@ def evaluate(world, path, fix, kf, served):
         n = len(r["beacons"])
         frames = served[i:i + n]
         i += n
-        slips.append(sum(abs(b["distance_mm"] - world.true_distance_mm(emitter, xyz))
-                         > HALF_PERIOD_MM
-                         for b, (_t, _p, emitter, xyz, _f) in zip(r["beacons"], frames)
-                         if b["distance_mm"] is not None and emitter is not None))
         # the instants the ranges belong to: their bursts' arrivals (world_server.arrival_us)
         t_mid = float(np.mean([f[0] if f[2] is None else arrival_us(
             path, world.position(f[2]), f[0] + world.params["latency_us"], world.sound_mps)
             for f in frames])) if frames else 0.0
+        if t_mid > path.duration_s * 1e6:
+            break
+        slips.append(sum(abs(b["distance_mm"] - world.true_distance_mm(emitter, xyz))
+                         > HALF_PERIOD_MM
+                         for b, (_t, _p, emitter, xyz, _f) in zip(r["beacons"], frames)
+                         if b["distance_mm"] is not None and emitter is not None))
         rows.append((r, kf.get(r["seq"]), t_mid))
     lsq_settle = next((k for k, (r, _, _) in enumerate(rows) if r["valid"] and r["settled"]),
                       len(rows))
@@ -348,9 +353,9 @@ def evaluate(world, path, fix, kf, served):
     out = {"fixes": len(fix), "fix_hz": round((len(fix) - 1) / span, 2) if span else None,
            "period_slips": int(sum(slips[start:])), "lsq_period_slips": int(sum(slips[start:])),
            "settling_period_slips": int(sum(slips[:start])),
-           "gated_ranges": int(sum(q["gated"] for q in kf.values())), "lsq_gated_ranges": 0,
+           "gated_ranges": int(sum(q["gated"] for _, q, _ in rows if q)), "lsq_gated_ranges": 0,
            "settling_fixes": kf_settle, "lsq_settling_fixes": lsq_settle,
-           "kf_restarts": int(sum(1 for q in kf.values() if q["state"] == 2))}
+           "kf_restarts": int(sum(1 for _, q, _ in rows if q and q["state"] == 2))}
     out.update(_figures(kf_err))
     out.update(_figures(lsq_err, "lsq_"))
     out.update(_figures(pk_err, "pkf_"))
