@@ -107,7 +107,7 @@ print(out)
     assert any(m for _, _, m in want)  # a move made
 
 
-def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=8, var_q16=None):
+def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=5, var_q16=None):
     """A beacon taken up again by a tag moving 1 m/s along it (30 samples a trigger): n
     arrivals with coarse estimates coarse_sd_q8 rms off (768: 3 samples, the beam edge) and an
     outside prediction pred_sd_q8 rms off handed at variance var_q16 (its own, if None; -1
@@ -126,8 +126,8 @@ def acquire(seed, pred_sd_q8, coarse_sd_q8=768, step_q8=7680, n=8, var_q16=None)
         else:
             got.append(trk.step(True, s % PER, c, s + e, v) - s)
         d = c + OFF - s - e  # coarse - prediction; beyond 4 sigma of both: astray, not weighed
-        t = v + (PER / 4) ** 2
-        point = e + (0.0 if abs(d) > 4 * np.sqrt(t) else v / t * d)
+        both = v + (PER / 4) ** 2
+        point = e + (0.0 if abs(d) > 4 * np.sqrt(both) else v / both * d)
         want.append(int(np.floor(point / PER + 0.5)) * PER)
     return got, want
 
@@ -139,17 +139,17 @@ def test_an_acquiring_track_takes_a_sure_predictions_periods():
     # off often
     alone = placed = 0
     for seed in range(200):
-        got, want = acquire(seed, 190, n=5)
+        got, want = acquire(seed, 190)
         assert got == want, seed
         placed += np.count_nonzero(got)
-        alone += np.count_nonzero(acquire(seed, -1, n=5)[0])
+        alone += np.count_nonzero(acquire(seed, -1)[0])
     print("arrivals a period off in 200 x 5: alone %d, placed %d" % (alone, placed))
     assert placed == 0 and alone > 100
     # a prediction 2 mm rms off (400, handed at its variance: w 1/2): some picks a period off,
     # the same ones as the float reference's
     off = 0
     for seed in range(200):
-        got, want = acquire(seed, 400, n=5)
+        got, want = acquire(seed, 400)
         assert got == want, seed
         off += np.count_nonzero(want)
     assert off > 20, off
@@ -159,8 +159,8 @@ def test_an_unsure_prediction_leaves_the_acquisition_to_the_coarse_estimates():
     # handed at a variance of (P/3)^2 or more, the prediction places nothing: the acquisition is
     # the coarse estimates' alone, arrival for arrival
     for seed in range(20):
-        got = acquire(seed, 190, var_q16=(PER // 3) ** 2, n=5)[0]
-        assert got == acquire(seed, -1, n=5)[0]
+        got = acquire(seed, 190, var_q16=(PER // 3) ** 2)[0]
+        assert got == acquire(seed, -1)[0]
 
 
 def test_a_sure_prediction_starts_the_acquisition_again():
