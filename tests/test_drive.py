@@ -181,6 +181,35 @@ def test_the_board_hands_over_between_beacons_without_a_slip(tmp_path):
     assert fig["xy_rms_mm"] < 0.5 * fig["lsq_xy_rms_mm"], fig
 
 
+def test_fixes_after_the_paths_end_are_left_out_of_the_figures():
+    # 1 s along x at 1 m/s, then fixes for 0.3 s more placed where a robot that drove on would
+    # be: the path holds the robot at its end (an instant stop, as none can), so those fixes
+    # would read 0-300 mm off; the figures are the fixes' within the path, exact here (0 mm)
+    from usloc_desktop.twin.world import World
+
+    site = sitemod.preset("paper")
+    world = World(site)
+    path = drive.Path([0.0, 1.0], [600.0, 1600.0], [500.0, 500.0], 2720.0)
+    fix, served, kf = [], [], {}
+    for seq in range(32):  # a fix every 41.23 ms: 24 within the path, 8 after its end
+        t_us = seq * 41230.0
+        x = 600.0 + t_us * 1e-3  # driving on at 1 m/s
+        ranges = []
+        for k, b in enumerate(site.beacons):
+            xyz = (x, 500.0, 2720.0)
+            served.append((t_us + 13744.0 * k, b"", b.id, xyz, b""))
+            ranges.append({"distance_mm": world.true_distance_mm(b.id, xyz)})
+        fix.append({"seq": seq, "beacons": ranges, "valid": True, "settled": True, "x_mm": x,
+                    "y_mm": 500.0, "z_mm": 2720.0, "t_ms": t_us / 1e3})
+        kf[seq] = {"state": 1, "running": True, "gated": 0, "x_mm": x, "y_mm": 500.0,
+                   "z_mm": 2720.0, "epoch_us": t_us}
+    fig = drive.evaluate(world, path, fix, kf, served)
+    assert fig["fixes"] == 32 and fig["period_slips"] == 0, fig
+    # the filter's at its epochs: exact; the least-squares fixes stand at their first trigger,
+    # 13.7 ms + ~8 ms of flight before their ranges' mean arrival (evaluate's instant): ~22 mm
+    assert fig["xy_max_mm"] < 1e-6 and 20.0 < fig["lsq_xy_max_mm"] < 25.0, fig
+
+
 def test_a_beacon_over_the_middle_leaves_the_paths_and_no_room_is_one_line_and_exit_2(
         capsys, tmp_path):
     # the paths' size is from the beacons round the centroid: one hung over the middle (the
