@@ -78,7 +78,7 @@ class Track:
         s = _slope(a, n)
         own = False
         if placed:
-            s = 0
+            s = 0  # the prediction set every period: nothing to unwrap along a slope
         elif n > 2:
             mean = 0
             for t in range(n):
