@@ -178,6 +178,7 @@ def test_mpremote_is_asked_again_once_when_the_board_did_not_enter_the_raw_repl(
         count = tmp_path / ("calls%d" % fails)
         tool.write_text("#!/bin/sh\necho x >> %s\n[ $(wc -l < %s) -gt %d ] && echo done "
                         "&& exit 0\n"
+                        "echo \"b'MicroPython v1'\"\n"
                         "echo 'mpremote.transport.TransportError: %s' >&2\nexit 1\n"
                         % (count, count, fails, deploy_mod.NO_RAW_REPL))
         tool.chmod(0o755)
@@ -188,6 +189,7 @@ def test_mpremote_is_asked_again_once_when_the_board_did_not_enter_the_raw_repl(
     assert deploy_mod.mpremote("/dev/null", "exec", "pass").strip() == "done"
     assert calls.read_text().count("x") == 2
     calls = fake(2)
-    with pytest.raises(deploy_mod.DeployError, match="could not enter raw repl"):
+    with pytest.raises(deploy_mod.DeployError, match="could not enter raw repl") as e:
         deploy_mod.mpremote("/dev/null", "exec", "pass")
     assert calls.read_text().count("x") == 2  # once more, not for ever
+    assert str(e.value).endswith("raw repl\nb'MicroPython v1'")  # what the board said instead

@@ -3,6 +3,9 @@ deployed with the real mpremote and mpy-cross, read with pyserial, against the d
 (CPython usloc) on exactly the frames the world served."""
 import json
 import os
+import select
+import sys
+import threading
 import time
 
 import pytest
@@ -81,6 +84,122 @@ def test_output_that_does_not_fit_the_port_is_counted_as_dropped(tmp_path):
         assert 0 < received < len(data) and board.dropped == len(data) - received
     finally:
         board.unplug()
+
+
+def fake_interpreter(tmp_path, body):
+    """An executable the board runs instead of MicroPython (its arguments ignored): body is
+    Python, run with the console as stdin/stdout."""
+    path = tmp_path / "fake-micropython"
+    path.write_text("#!%s\nimport os, sys, time\n%s" % (sys.executable, body))
+    path.chmod(0o755)
+    return str(path)
+
+
+def read_until(fd, want, timeout_s):
+    got = b""
+    end = time.monotonic() + timeout_s
+    while want not in got and time.monotonic() < end:
+        if select.select([fd], [], [], 0.1)[0]:
+            got += os.read(fd, 65536)
+    return got
+
+
+def test_a_raw_prompt_that_never_comes_is_asked_twice_then_the_board_is_heard(tmp_path):
+    from usloc_desktop.board.vboard import RAW_PROMPT, RAW_PROMPT_WAIT_S, VirtualBoard
+
+    # first run: the raw REPL, ended by Ctrl-D (a raw soft reset); every later run: a console
+    # that never enters the raw REPL, saying every 0.1 s what it was sent
+    fake = fake_interpreter(tmp_path, r"""
+if not os.path.exists("ran"):
+    open("ran", "w").close()
+    os.write(1, b"raw REPL; CTRL-B to exit\r\n>")
+    while os.read(0, 1) != b"\x04":
+        pass
+    sys.exit(0)
+os.write(1, b"MicroPython fake\r\n>>> ")
+os.set_blocking(0, False)
+heard = b""
+for _ in range(150):
+    time.sleep(0.1)
+    try:
+        heard += os.read(0, 100)
+    except BlockingIOError:
+        pass
+    os.write(1, b"heard %r\r\n" % heard)
+""")
+    board = VirtualBoard(str(tmp_path / "b"), micropython=fake).start(run_main=False)
+    try:
+        fd = os.open(board.device, os.O_RDWR | os.O_NOCTTY)
+        assert read_until(fd, b">", 5).endswith(RAW_PROMPT + b">")
+        os.write(fd, b"\x04")
+        t0 = time.monotonic()
+        got = read_until(fd, b"MicroPython fake", 15)
+        waited = time.monotonic() - t0
+        got += read_until(fd, b"never", 1.5)
+        # the banner held while the raw prompt was asked for twice, RAW_PROMPT_WAIT_S each;
+        # then it and what came after go through, and nothing is asked any more
+        assert got.startswith(b"MPY: soft reboot\r\nMicroPython fake") and \
+            waited > 2 * RAW_PROMPT_WAIT_S - 0.5, (waited, got)
+        assert b"heard b'\\r\\x01\\r\\x01'" in got and b"\\x01\\r\\x01\\r" not in got, got
+        assert board.resets == 1 and board.faults == 0
+        os.close(fd)
+    finally:
+        board.close()
+
+
+def test_a_console_that_reads_nothing_while_it_talks_does_not_stall_the_relay(tmp_path):
+    from usloc_desktop.board.vboard import VirtualBoard
+
+    # the interpreter writes 1 MiB before it reads its input; the host meanwhile sends 64 KiB,
+    # far more than a console's input holds: a relay blocked on the console's input would
+    # never read the interpreter's output again, and the board would never be heard
+    fake = fake_interpreter(tmp_path, r"""
+for _ in range(256):
+    os.write(1, bytes(4096))
+n = 0
+while n < 65536:
+    n += len(os.read(0, 65536))
+os.write(1, b"read %d\r\n" % n)
+time.sleep(10)
+""")
+    board = VirtualBoard(str(tmp_path / "b"), micropython=fake).start(run_main=False)
+    try:
+        fd = os.open(board.device, os.O_RDWR | os.O_NOCTTY)
+        sender = threading.Thread(target=os.write, args=(fd, b"a" * 65536))
+        sender.start()  # the host's write stalls until the console took the bytes, as over USB
+        got = read_until(fd, b"read 65536\r\n", 30)
+        sender.join(timeout=10)
+        assert got.endswith(b"read 65536\r\n"), board.status()
+        assert len(got) + board.dropped == (1 << 20) + 12
+        assert board.faults == 0 and "relay running" in board.status()
+        os.close(fd)
+    finally:
+        board.close()
+
+
+def test_an_interpreter_that_cannot_start_again_is_said_and_the_board_comes_back(tmp_path):
+    from usloc_desktop.board.vboard import VirtualBoard
+
+    fake = fake_interpreter(tmp_path, r"""
+os.write(1, b"up\r\n")
+os.read(0, 1)
+""")  # ends at the first byte it is sent
+    board = VirtualBoard(str(tmp_path / "b"), micropython=fake).start(run_main=False)
+    try:
+        fd = os.open(board.device, os.O_RDWR | os.O_NOCTTY)
+        assert read_until(fd, b"up\r\n", 5) == b"up\r\n"
+        board.micropython = str(tmp_path / "gone")  # the next start fails
+        os.write(fd, b"q")
+        end = time.monotonic() + 10
+        while board.faults < 2 and time.monotonic() < end:
+            time.sleep(0.1)
+        said = board.status()
+        assert board.faults >= 2 and "FileNotFoundError" in said and "relay running" in said
+        board.micropython = fake  # tried again every 0.5 s: up again
+        assert read_until(fd, b"up\r\n", 5) == b"up\r\n", board.status()
+        os.close(fd)
+    finally:
+        board.close()
 
 
 def reference(site, served, recs):

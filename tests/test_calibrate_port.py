@@ -100,8 +100,9 @@ def test_calibrated_site_brings_the_fixes_within_the_campaigns_figures(errant_bo
     out = str(tmp_path / "site.json")
     rc = main(["calibrate", "--port", board.device, "--site", factory, "--out", out,
                "--place-file", place, "--ranges", "20", "--survey", "--phase"])
-    text = capsys.readouterr().out
-    assert rc == 0
+    said = capsys.readouterr()
+    text = said.out
+    assert rc == 0, (said.err, board.status())
     cal_site = sitemod.load(out)
     # the table: the 10 points every beacon covers, each with its fix error and residuals
     rows = [ln for ln in text.splitlines() if ln[:2] in ("B0", "C0", "D0", "B1", "C1", "D1",
@@ -134,7 +135,10 @@ def test_calibrated_site_brings_the_fixes_within_the_campaigns_figures(errant_bo
 
 def test_unplugged_mid_session_saves_what_it_kept_and_resumes(errant_board, tmp_path, capsys):
     board, place, factory, _ = errant_board
-    collect.deploy_site(board.device, sitemod.load(factory))  # whatever the test before left
+    try:  # whatever the test before left
+        collect.deploy_site(board.device, sitemod.load(factory))
+    except deploy_mod.DeployError as e:
+        pytest.fail("%s\n%s" % (e, board.status()))
     out = str(tmp_path / "site.json")
     ranges = str(tmp_path / "r.json")
     args = ["calibrate", "--port", board.device, "--site", factory, "--out", out,
@@ -166,8 +170,7 @@ def test_unplugged_mid_session_saves_what_it_kept_and_resumes(errant_board, tmp_
     board.replug()  # the tag app ran on; the same session goes on from the file
     rc = main(args)
     cap = capsys.readouterr()
-    assert rc == 0, (cap.err, "board resets %d, interpreter exit %r, bytes dropped %d"
-                     % (board.resets, board.proc.poll(), board.dropped))
+    assert rc == 0, (cap.err, board.status())
     assert "2 points already measured (B0, C0)" in cap.err and "B0: waiting" not in cap.err
     cal = sitemod.load(out).calibration
     saved = json.load(open(ranges))["points"]

@@ -73,7 +73,9 @@ def _run(what, argv, timeout, cwd=None, again=1):
     if r.returncode and again and NO_RAW_REPL in r.stderr:
         return _run(what, argv, timeout, cwd, again - 1)
     if r.returncode:
-        raise DeployError("%s: %s" % (what, (r.stderr or r.stdout).strip()))
+        # mpremote prints what the board sent instead of the raw REPL's prompt on stdout
+        said = "\n".join(x for x in (r.stderr.strip(), r.stdout.strip()[-300:]) if x)
+        raise DeployError("%s: %s" % (what, said))
     return r.stdout
 
 
