@@ -52,8 +52,8 @@ def vboard_run(monkeypatch):
     def start(capsys, *argv):
         given, closed = {}, []
 
-        def launch(site, fs_dir, seed, silent, trajectory, keep_log):
-            given.update(site=site, seed=seed, silent=silent, trajectory=trajectory)
+        def launch(site, fs_dir, seed, silent, trajectory, keep_log, log):
+            given.update(site=site, seed=seed, silent=silent, trajectory=trajectory, log=log)
             return _Fake(closed), _Fake(closed)
 
         def sleep(s):
@@ -79,6 +79,8 @@ def test_vboard_takes_a_preset_and_its_speed_in_m_s(vboard_run, capsys):
     assert path.legs[0][2] == pytest.approx(600 * math.sin(math.pi / 24))
     (x0, y0, _), (x, y, _) = path.position(0), path.position(0.2e6)
     assert math.hypot(x - x0, y - y0) == pytest.approx(50.0)
+    given["log"]("interpreter restarted (it exited)")  # the board's events go to stderr
+    assert capsys.readouterr().err == "interpreter restarted (it exited)\n"
 
 
 def test_vboard_speed_default_is_0_5_m_s_and_a_file_still_works(vboard_run, capsys, tmp_path):

@@ -202,7 +202,7 @@ class VirtualBoard:
         except (TypeError, OSError):  # no cable (None), or the host's buffer is full
             pass
         self.dropped += len(data) - written
-        self._said = (self._said + data[:written])[-160:]
+        self._said = (self._said + data[:written])[-100:]
 
     def _write_tag(self):
         try:
@@ -316,7 +316,7 @@ class VirtualBoard:
                 % ("running" if code is None else "exit %s" % code,
                    "running" if self._thread and self._thread.is_alive() else "stopped",
                    self.faults, self.last_fault, self.resets, self.dropped, hold,
-                   len(self._to_tag), self._said[-100:], "; ".join(self.events) or "none"))
+                   len(self._to_tag), self._said, "; ".join(self.events) or "none"))
 
     # -- lifetime --------------------------------------------------------------------------
     def start(self, run_main=True):
@@ -341,15 +341,17 @@ class VirtualBoard:
         self.close()
 
 
-def launch(site, fs_dir, seed=0, silent=(), trajectory=None, physics=None, keep_log=True):
-    """A world server for site (the twin's World) and a virtual board that talks to it."""
+def launch(site, fs_dir, seed=0, silent=(), trajectory=None, physics=None, keep_log=True,
+           log=None):
+    """A world server for site (the twin's World) and a virtual board that talks to it (log:
+    VirtualBoard's)."""
     from ..twin.world import World
     from .world_server import Trajectory, WorldServer
 
     server = WorldServer(site, World(site, seed=seed, **(physics or {})),
                          trajectory or Trajectory.around(site), silent=silent, keep_log=keep_log)
     try:
-        board = VirtualBoard(fs_dir, world_address=server.address).start()
+        board = VirtualBoard(fs_dir, world_address=server.address, log=log).start()
     except Exception:
         server.close()
         raise

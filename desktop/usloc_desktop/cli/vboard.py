@@ -51,16 +51,18 @@ def run(args):
         from ..board.placement import PlacementFile
 
         path = PlacementFile(args.place_file, path.position(0))
+    def log(m):  # the board's events (restarts, a relay fault) on stderr
+        print(m, file=sys.stderr, flush=True)
+
     if args.board == "m4":
         from ..board import m4board
 
         board, server = m4board.launch(site, args.seed, parse_ids(args.silent), path,
-                                       keep_log=False,
-                                       log=lambda m: print(m, file=sys.stderr, flush=True))
+                                       keep_log=False, log=log)
         where = "emulated Cortex-M4F at %d MIPS" % m4board.MIPS
     else:
         board, server = launch(site, args.dir, args.seed, parse_ids(args.silent), path,
-                               keep_log=False)  # runs for ever: no log of the frames served
+                               keep_log=False, log=log)  # runs for ever: no log of the frames
         where = "folder %s" % board.fs_dir
     # `kill` too ends the interpreter it started (the finally below)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
