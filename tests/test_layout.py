@@ -2,6 +2,7 @@
 one way, the board package imports only what MicroPython has, nobody reaches into another
 module's private names, and ruff (pyproject.toml) finds nothing."""
 import ast
+import functools
 import os
 import subprocess
 import sys
@@ -45,6 +46,7 @@ def _package(name, path):
     return name if path.endswith("__init__.py") else name.rpartition(".")[0]
 
 
+@functools.lru_cache(maxsize=None)  # asked again for every import a file makes
 def imports(name, path):
     """[(imported project module, names taken from it, line)] of every import in the file,
     module-level or inside functions (a lazy import is still a dependency)."""
@@ -140,6 +142,7 @@ def test_board_code_imports_only_board_modules():
     assert bad == [], "\n".join(bad)
 
 
+@functools.lru_cache(maxsize=None)  # asked again for every module attribute a file reads
 def module_aliases(name, path, top_level_only=False):
     """{local name: project module} bound by the file's imports of whole modules
     (`import usloc.site`, `from usloc import site as site_mod`, `from . import world`)."""
