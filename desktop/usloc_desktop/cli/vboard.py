@@ -51,6 +51,7 @@ def run(args):
         from ..board.placement import PlacementFile
 
         path = PlacementFile(args.place_file, path.position(0))
+
     def log(m):  # the board's events (restarts, a relay fault) on stderr
         print(m, file=sys.stderr, flush=True)
 
