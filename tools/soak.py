@@ -18,7 +18,9 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "desktop"))
 
 
-def soak(seconds, unplug_every=0.0, seed=0):
+def soak(seconds, unplug_every=0.0, seed=0, notices=0):
+    """notices: and on, up to 4 x seconds, until the tag has said that many status notices
+    (its clock runs at the host's speed: a slow machine takes longer for its 10 s)."""
     from usloc import site as sitemod
     from usloc_desktop.board.deploy import deploy
     from usloc_desktop.board.monitor import Monitor
@@ -35,6 +37,8 @@ def soak(seconds, unplug_every=0.0, seed=0):
             words = [w.strip(",") for w in r["message"].split()]
             status.append(dict(zip(words[1::2][:2] + ["heap_used", "heap_free"],
                                    [int(w) for w in words if w.isdigit()])))
+        if notices and len(status) >= notices and time.monotonic() - t0 >= seconds:
+            mon.stop = True
 
     with tempfile.TemporaryDirectory(prefix="usloc-soak-") as tmp:
         board, server = launch(site, os.path.join(tmp, "board"), seed=seed, keep_log=False)
@@ -52,7 +56,7 @@ def soak(seconds, unplug_every=0.0, seed=0):
             t = threading.Thread(target=unplugger, daemon=True)
             t.start()
             t0 = time.monotonic()
-            mon.run(seconds=seconds, kinds=("fix",))
+            mon.run(seconds=4 * seconds if notices else seconds, kinds=("fix",))
             stop.set()
             wall = time.monotonic() - t0
         finally:
