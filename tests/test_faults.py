@@ -176,7 +176,7 @@ def test_a_short_soak_has_no_invalid_fix_no_gap_and_a_flat_heap():
     spec = importlib.util.spec_from_file_location("soak", os.path.join(ROOT, "tools", "soak.py"))
     soak = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(soak)
-    r = soak.soak(8, notices=2)  # 8 s, or until the tag's clock has passed 20 s
+    r = soak.soak(8, notices=2)  # 8 s at least, on until 2 notices (20 s of the tag's clock)
     assert r["fixes"] >= 200 and r["invalid_fixes"] == 0 and r["sequence_gaps"] == 0, r
     assert r["reconnects"] == 0 and r["bad_checksum"] == 0 and r["bad_format"] == 0, r
     assert r["status_notices"] >= 2 and abs(r["heap_trend_bytes"]) <= 64, r
