@@ -49,8 +49,9 @@ class Reference:
         self.q = (q_xy, q_z)
         self.q_min = q_xy
         self.q_max = q_max  # > q_xy: adaptive, adapt = (q at speed, v_ref, gain, decades, v_fast,
-        # v2_cap, take_up_s, take_up_q, take_up_floor, a_dead, a_ref)
+        # v2_cap, take_up_s, take_up_q, take_up_floor, a_dead, a_ref, hold_us)
         self.adapt = adapt
+        self.moving_us = None  # the last instant the speed was over v_ref (None: not yet)
         self.nis = 1.0
         self.gate = gate_chi2
         self.order = order
@@ -124,12 +125,16 @@ class Reference:
         # the next prediction's q: max(speed schedule, q_min 10^(decades (m - 1))), m the
         # running mean of min(nis, gate); the speed that of the state predicted to this range
         q_moving, v_ref, gain, decades, v_fast, v2_cap = self.adapt[:6]
-        a_dead, a_ref = self.adapt[9:11]
+        a_dead, a_ref, hold_us = self.adapt[9:12]
         self.nis += (min(nis, self.gate) - self.nis) * gain
         by_nis = self.q_min * 10.0 ** (decades * max(self.nis - 1.0, 0.0))
         v2 = float(np.hypot(self.x[3], self.x[4])) ** 2
         # below v_ref, the acceleration's excess over a_dead in units of a_ref if larger
         g = v2 / v_ref ** 2
+        if v2 > v_ref ** 2:
+            self.moving_us = self.t_us
+        if self.moving_us is not None and self.t_us - self.moving_us < hold_us:
+            g = 1.0  # the speed was over v_ref less than hold_us ago: q_moving at least
         if self.order == 3:
             g = max(g, (max(float(np.hypot(self.x[6], self.x[7])) - a_dead, 0.0) / a_ref) ** 2)
         by_speed = self.q_min + (q_moving - self.q_min) * min(1.0, g)
@@ -186,15 +191,17 @@ def line(n, speed_mm_s, start=(-300.0, 500.0), z=2720.0, slot_us=SLOT_US):
 
 
 def start_stop(stand_s=1.0, accel_mm_s2=2000.0, ramp_s=0.5, rest_s=1.0, start=(900.0, 500.0),
-               z=2720.0, slot_us=SLOT_US):
+               z=2720.0, slot_us=SLOT_US, starts=1):
     """A robot standing stand_s, then along x at accel for ramp_s and braking at accel to rest
-    (a start and a stop, 2 m/s^2 steps), resting rest_s: (t_us, (x, y, z)) rows, one a slot."""
+    (a start and a stop, 2 m/s^2 steps), resting rest_s, starts times over (each leg on from
+    the last): (t_us, (x, y, z)) rows, one a slot."""
     d = 0.5 * accel_mm_s2 * ramp_s * ramp_s
+    leg_s = 2 * ramp_s + rest_s
     out = []
-    for k in range(int((stand_s + 2 * ramp_s + rest_s) / (slot_us * 1e-6))):
+    for k in range(int((stand_s + starts * leg_s) / (slot_us * 1e-6))):
         t = (k + 1) * slot_us
-        u = t * 1e-6 - stand_s
-        if u <= 0.0:
+        legs, u = divmod(t * 1e-6 - stand_s, leg_s)
+        if legs < 0:
             x = 0.0
         elif u < ramp_s:
             x = 0.5 * accel_mm_s2 * u * u
@@ -202,5 +209,5 @@ def start_stop(stand_s=1.0, accel_mm_s2=2000.0, ramp_s=0.5, rest_s=1.0, start=(9
             x = 2 * d - 0.5 * accel_mm_s2 * (2 * ramp_s - u) ** 2
         else:
             x = 2 * d
-        out.append((t, (start[0] + x, start[1], z)))
+        out.append((t, (start[0] + x + 2 * d * max(legs, 0), start[1], z)))
     return out

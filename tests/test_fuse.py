@@ -64,7 +64,7 @@ def test_equals_the_numpy_reference(order, q):
 
 ADAPT = (fuse.Q_XY, fuse.V_REF_MM_S, fuse.NIS_GAIN, fuse.ADAPT_DECADES, fuse.V_FAST_MM_S,
          fuse.V2_CAP, fuse.TAKE_UP_S, fuse.TAKE_UP_Q, fuse.TAKE_UP_FLOOR, fuse.A_DEAD_MM_S2,
-         fuse.A_REF_MM_S2)
+         fuse.A_REF_MM_S2, fuse.HOLD_US)
 
 
 def stand_then_circle(seed, stand, n, speed=1000.0, accel=2000.0, radius=400.0):
@@ -168,11 +168,13 @@ def test_the_tags_options_equal_the_numpy_reference():
 AMBIGUOUS_MM2 = 18.0  # device/tag.py's AMBIGUOUS_VAR_MM2: (P/2)^2
 
 
-def test_an_ambiguous_pick_is_fused_wide_and_judged_by_its_own_variance():
+def test_an_ambiguous_pick_is_fused_wide_and_judged_by_its_own_variance(monkeypatch):
     # a turn's first range 4 mm off the prediction (at 0.3 m/s), its period pick ambiguous:
     # fused at (P/2)^2 it moves the state as such a range does, and lifts the innovations' mean
     # (the adaptive q, taken up) as a range of its own 1 mm^2 does; fused at (P/2)^2 alone it
-    # hid the turn (the twin's square, seed 1 at 7.8 s: 19 slips in the turn's cascade, 6 now)
+    # hid the turn (the twin's square, seed 1 at 7.8 s: 19 slips in the turn's cascade, 6 now).
+    # Without the hold after a stop (its speed estimate crosses V_REF here at times: q Q_XY)
+    monkeypatch.setattr(fuse, "HOLD_US", 0)
     states, rows = stand_then_circle(3, 0, 400, speed=300.0)
     fs = [fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX,
                       soft_nis=fuse.SOFT_NIS) for _ in range(3)]
@@ -226,24 +228,25 @@ def test_soft_updates_keep_a_slip_from_throwing_the_filter_off():
 PERIOD_MM = 8.575  # one 40 kHz period in air
 
 
-def picked_slips(seed, handed, coarse_sd=1.5, coarse_var=6.0):
-    """A start and a stop at 2 m/s^2 (fuse_sim.start_stop), each range's period picked as a
-    carrier track picks it (usloc.track: the period nearest the prediction + w (coarse -
-    prediction), w = V / (V + coarse_var), V the variance handed over, handed(f, j)) and fused as
-    the tag fuses it, slips and all: the ranges a period off."""
+def picked_slips(seed, handed, coarse_sd=1.5, coarse_var=6.0, rows=None, from_us=0):
+    """A start and a stop at 2 m/s^2 (rows, default fuse_sim.start_stop()), each range's period
+    from from_us on picked as a carrier track picks it (usloc.track: the period nearest the
+    prediction + w (coarse - prediction), w = V / (V + coarse_var), V the variance handed over,
+    handed(f, j)) and fused as the tag fuses it, slips and all (before: on its right period):
+    the ranges a period off."""
     rng = np.random.default_rng(seed)
     f = fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX,
                     soft_nis=fuse.SOFT_NIS)
     f.start(0, 900.0, 500.0, 2720.0, 9.0, 1.0e6)
     slips = 0
-    for k, (t, p) in enumerate(start_stop()):
+    for k, (t, p) in enumerate(rows or start_stop()):
         j = k % 3
         true = math.dist(p, PAPER[j])
         pred = f.range_at(t, *PAPER[j])
         v = handed(f, j)
         w = v / (v + coarse_var)
         point = pred + w * (true + rng.normal(0.0, coarse_sd) - pred)
-        n = round((point - true) / PERIOD_MM)
+        n = round((point - true) / PERIOD_MM) if t >= from_us else 0
         slips += n != 0
         f.update(j, t, *PAPER[j], true + n * PERIOD_MM + rng.normal(0.0, 0.7), SIGMA ** 2)
     return slips
@@ -265,6 +268,47 @@ def test_a_start_and_a_stop_keep_their_periods(monkeypatch):
     new = sum(picked_slips(s, pick) for s in range(40))
     old = sum(picked_slips(s, lambda f, j: f.pred[1] * f.nis[0]) for s in range(40))
     assert new <= 10 and old >= 25, (new, old)
+
+
+def test_a_robot_that_stopped_starts_again_on_its_periods(monkeypatch):
+    # stopped 0.5 s, the robot starts again at 2 m/s^2 (the twin's stop-and-go at each corner):
+    # q held at Q_XY for HOLD_US after the speed fell under V_REF (standing, the filter had been
+    # at q_min within 0.2 s of the halt), coarse estimates 2 mm rms, the periods picked from the
+    # rest's last 0.2 s on: over 40 runs 1 slip against 14 (rest 1 s: 4 against 6)
+    pick = lambda f, j: f.pick_var(j)  # noqa: E731
+    rows = start_stop(starts=2, rest_s=0.5)
+    second = int(2.3e6)  # stand 1 s, the first leg 1 s, the rest's last 0.2 s
+    held = sum(picked_slips(s, pick, 2.0, rows=rows, from_us=second) for s in range(40))
+    monkeypatch.setattr(fuse, "HOLD_US", 0)
+    free = sum(picked_slips(s, pick, 2.0, rows=rows, from_us=second) for s in range(40))
+    assert held <= 4 and free >= 10, (held, free)
+
+
+def test_the_hold_ends_and_never_comes_back_with_the_clock():
+    # the filter's speed over V_REF once, then ranges at rest: q is Q_XY at least for HOLD_US,
+    # then back near q_min; standing on, a range every 0.5 s past two wraps of the clock
+    # (2^30 us), the hold's instant pinned HOLD_US back (fuse._adapt) never puts q back up
+    # (from 20 s into that cadence on: its first ranges, each 0.5 s on, the state's
+    # acceleration carried over, see speeds over V_REF)
+    f = fuse.Filter(3, fuse.Q_XY_MIN, Q_Z, typecode="d", q_max=fuse.Q_XY_MAX)
+    f.start(0, 900.0, 500.0, 2720.0, 1.0, 1.0)
+    f.x[3] = 1.2 * fuse.V_REF_MM_S
+    rng = np.random.default_rng(3)
+    times = [k * 13744 for k in range(1, 500)]  # 6.9 s, a range a slot
+    times += [times[-1] + k * 500000 for k in range(1, 2 * (1 << 30) // 500000)]
+    qs = []
+    for k, t in enumerate(times):
+        j = k % 3
+        d = math.dist((900.0, 500.0, 2720.0), PAPER[j]) + rng.normal(0.0, SIGMA)
+        f.update(j, t & 0x3FFFFFFF, *PAPER[j], d, SIGMA ** 2)
+        qs.append(f.q_xy[0])
+    t = np.array(times)
+    qs = np.array(qs)
+    assert qs[t < fuse.HOLD_US].min() >= fuse.Q_XY, qs[t < fuse.HOLD_US].min()
+    after = qs[(t > fuse.HOLD_US + 500000) & (t < times[498])]
+    assert np.median(after) < 5 * fuse.Q_XY_MIN, np.percentile(after, [50, 90])
+    late = qs[t > times[499] + 20000000]
+    assert len(late) > 4200 and late.max() < 0.1 * fuse.Q_XY, late.max()
 
 
 def after_the_stop(seed, rest_s=0.5):
@@ -291,7 +335,10 @@ def test_a_robot_braked_to_a_halt_is_not_left_decelerating(monkeypatch):
     # 40 runs: as the robot halts, q is Q_XY (the acceleration's term, A_DEAD_MM_S2), so the
     # filter lets go of the braking; over its first 0.5 s at rest the predicted ranges (what the
     # tracks pick periods by) are 1.05 mm rms off, 99 % within 2.95. By speed alone q is 1.1e5
-    # at the halt, the acceleration still ~1200 mm/s^2 0.14 s later: 1.29 mm rms, 3.81
+    # at the halt, the acceleration still ~1200 mm/s^2 0.14 s later: 1.29 mm rms, 3.81. The
+    # acceleration's term alone: the hold after a stop (HOLD_US) keeps q at Q_XY either way
+    monkeypatch.setattr(fuse, "HOLD_US", 0)
+
     def figures():
         runs = [after_the_stop(s) for s in range(40)]
         e = np.abs(np.concatenate([r[0] for r in runs]))

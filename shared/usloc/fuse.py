@@ -14,13 +14,14 @@ the model holds (about 1).
 Adaptive q (q_max > q_xy, the tag's: q_xy = Q_XY_MIN, q_max = Q_XY_MAX): q in the x-y plane is
 the larger of a speed schedule (Q_XY_MIN standing, Q_XY from V_REF_MM_S, growing as v^2 from
 V_FAST_MM_S up to V2_CAP Q_XY; below V_REF also Q_XY from an acceleration of A_DEAD_MM_S2 +
-A_REF_MM_S2 on: a brake is about to end in a stop) and one lifted by nis (a start, a turn
-begun), at most q_max (_adapt): standing the filter averages many ranges, moving it follows
-turns and brakes. When a range lifts q, the covariance takes it up as if the new q had held for
-the last TAKE_UP_S (_take_up): a start shows in the innovations only once under way, and a q
-raised for the next prediction alone left the state as stiff as the start found it (seen in the
-twin: a start at 2 m/s^2 along one beacon's direction, its ranges gated out with the filter
-20-40 mm behind).
+A_REF_MM_S2 on: a brake is about to end in a stop; and Q_XY for HOLD_US after the speed was
+last over V_REF: a robot just stopped may start again at once) and one lifted by nis (a start,
+a turn begun), at most q_max (_adapt): standing the filter averages many ranges, moving it
+follows turns and brakes. When a range lifts q, the covariance takes it up as if the new q had
+held for the last TAKE_UP_S (_take_up): a start shows in the innovations only once under way,
+and a q raised for the next prediction alone left the state as stiff as the start found it
+(seen in the twin: a start at 2 m/s^2 along one beacon's direction, its ranges gated out with
+the filter 20-40 mm behind).
 
 Soft updates (soft_nis > 0, the tag's SOFT_NIS): a range with y^2 / s beyond soft_nis (inside
 the gate) is fused with s scaled by (y^2 / s) / soft_nis, so it moves the state no further than
@@ -73,6 +74,11 @@ _FAST2 = (V_REF_MM_S / V_FAST_MM_S) ** 2
 A_DEAD_MM_S2 = 300.0
 A_REF_MM_S2 = 700.0
 _INV_A_REF2 = 1.0 / (A_REF_MM_S2 * A_REF_MM_S2)
+# and a robot that has just stopped may start again at once (a corner, a door): q stays at least
+# Q_XY for HOLD_US (us) after the filter's speed was last over V_REF_MM_S. Without it a stop
+# left q at 1e4-6e4 by the start 0.5 s later, which went unseen for 80-130 ms (the predictions
+# 3-7 mm off, handed at 2 mm sd: the twin's stop-and-go slips)
+HOLD_US = const(2000000)
 NIS_GAIN = 0.25  # weight of a range's y^2 / s in the running mean that lifts q
 ADAPT_DECADES = 2.0  # q's decades per unit of that mean above 1
 Q_XY_CV = 1.0e5  # the white acceleration of an order-2 filter (usloc drive's comparison)
@@ -129,6 +135,7 @@ class Filter:
         self.gated = 0  # ranges gated since start()
         self.accepted = 0
         self.t_us = 0
+        self.moving_us = -HOLD_US  # the last instant the speed was over V_REF_MM_S (_adapt)
         self.running = False
         self.last = array(typecode, [0.0, 0.0])  # last y, y^2/s
         self.pred = array(typecode, [0.0, 0.0])  # range_at's range and its variance
@@ -239,14 +246,22 @@ class Filter:
         # from V_FAST_MM_S on Q_XY min(V2_CAP, v^2 / V_FAST^2) (a standing robot does not
         # accelerate; a moving one turns and brakes, the faster the harder: the jerk of a path
         # driven faster grows as v^3); below V_REF the acceleration's excess over A_DEAD_MM_S2
-        # in units of A_REF_MM_S2, squared, where it is the larger. The
-        # innovations': q_min 10^(ADAPT_DECADES (nis - 1)) (a start or a turn begun lifts nis)
+        # in units of A_REF_MM_S2, squared, where it is the larger, and Q_XY within HOLD_US of
+        # the last speed over V_REF. The innovations': q_min 10^(ADAPT_DECADES (nis - 1)) (a
+        # start or a turn begun lifts nis)
         m = self.nis[0]
         q0 = self.q_min
         q = q0 * 10.0 ** (ADAPT_DECADES * (m - 1.0)) if m > 1.0 else q0
         s = self.x
         v2 = (s[3] * s[3] + s[4] * s[4]) * _INV_V_REF2
+        t = self.t_us
+        if v2 > 1.0:
+            self.moving_us = t
         g = v2
+        if (t - self.moving_us) & _MASK < HOLD_US:
+            g = 1.0
+        else:  # pinned HOLD_US back: the age never wraps past 2^30 us into a hold
+            self.moving_us = (t - HOLD_US) & _MASK
         if self.order == 3:
             a = (s[6] * s[6] + s[7] * s[7]) ** 0.5 - A_DEAD_MM_S2
             if a > 0.0 and a * a * _INV_A_REF2 > g:
