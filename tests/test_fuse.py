@@ -272,9 +272,9 @@ def test_a_start_and_a_stop_keep_their_periods(monkeypatch):
 
 def test_a_robot_that_stopped_starts_again_on_its_periods(monkeypatch):
     # stopped 0.5 s, the robot starts again at 2 m/s^2 (the twin's stop-and-go at each corner):
-    # q held at Q_XY for HOLD_US after the speed fell under V_REF (standing, the filter had been
-    # at q_min within 0.2 s of the halt), coarse estimates 2 mm rms, the periods picked from the
-    # rest's last 0.2 s on: over 40 runs 1 slip against 14 (rest 1 s: 4 against 6)
+    # q held at Q_XY for HOLD_US after the speed fell under V_REF (without the hold it is
+    # 1.2e4-3.6e4 as the robot starts again, 10 runs), coarse estimates 2 mm rms, the periods
+    # picked from the rest's last 0.2 s on: over 40 runs 1 slip against 14 (rest 1 s: 4, 6)
     pick = lambda f, j: f.pick_var(j)  # noqa: E731
     rows = start_stop(starts=2, rest_s=0.5)
     second = int(2.3e6)  # stand 1 s, the first leg 1 s, the rest's last 0.2 s
