@@ -516,11 +516,18 @@ print(gross // 100, net)
 """
 
 
-@pytest.mark.parametrize("order, q, q_max, soft", [o + (0.0, 0.0) for o in ORDERS]
-                         + [(3, fuse.Q_XY_MIN, fuse.Q_XY_MAX, 0.0),  # adaptive q
-                            (3, fuse.Q_XY_MIN, fuse.Q_XY_MAX, fuse.SOFT_NIS)])  # the tag's
-def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q, q_max, soft):
-    states, rows = stream(4, 400, order=order)
+@pytest.mark.parametrize("order, q, q_max, soft, stops", [o + (0.0, 0.0, False) for o in ORDERS]
+                         + [(3, fuse.Q_XY_MIN, fuse.Q_XY_MAX, 0.0, False),  # adaptive q
+                            (3, fuse.Q_XY_MIN, fuse.Q_XY_MAX, fuse.SOFT_NIS, False),  # the tag's
+                            (3, fuse.Q_XY_MIN, fuse.Q_XY_MAX, fuse.SOFT_NIS, True)])  # its hold
+def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q, q_max, soft,
+                                                           stops):
+    # stops: a start, a stop of 0.5 s and a start again (the hold after a stop, HOLD_US)
+    if stops:
+        rng = np.random.default_rng(4)
+        rows = ranges(rng, [(t, p) for t, p in start_stop(starts=2, rest_s=0.5)], SIGMA)
+    else:
+        states, rows = stream(4, 400, order=order)
     rows[200] = rows[200][:3] + (rows[200][3] + 8.6,)  # a period slip, gated on both
     path = tmp_path / "ranges.txt"
     path.write_text("".join("%d %d %r %r %r %r\n" % (j, t, *b, d) for j, t, b, d in rows))
@@ -528,7 +535,7 @@ def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q, q
     acc, xh, ph, pv = out[0].split()
     f = fuse.Filter(3, q, Q_Z, typecode="d", order=order, q_max=q_max, soft_nis=soft)
     want = sum(run(rows, f, (900.0, 500.0, 2720.0)))
-    assert int(acc) == want and want >= 395
+    assert int(acc) == want and want >= len(rows) - 5
     assert xh == struct.pack("<%dd" % f.n, *f.x).hex()
     assert ph == struct.pack("<%dd" % (f.n * f.n), *f.P).hex()
     f.range_at(f.t_us + 13744, 900.0, 1500.0, 0.0)  # and the variance a track is handed
