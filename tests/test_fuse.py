@@ -525,7 +525,7 @@ def test_micropython_gives_the_same_bits_and_keeps_no_heap(tmp_path, order, q, q
     # stops: a start, a stop of 0.5 s and a start again (the hold after a stop, HOLD_US)
     if stops:
         rng = np.random.default_rng(4)
-        rows = ranges(rng, [(t, p) for t, p in start_stop(starts=2, rest_s=0.5)], SIGMA)
+        rows = ranges(rng, start_stop(starts=2, rest_s=0.5), SIGMA)
     else:
         states, rows = stream(4, 400, order=order)
     rows[200] = rows[200][:3] + (rows[200][3] + 8.6,)  # a period slip, gated on both
