@@ -42,7 +42,9 @@ PICK_HANDED_MM2 = 700.0
 # period), so that a slip fused does not move the prediction that picks the next periods, but
 # judged by its own variance in the filter's innovation mean and its excess (a turn's or a
 # start's first range is often such a pick: it must still lift the adaptive q and widen the next
-# pick); or
+# pick), and WITHHELD: the record says `ambiguous` instead of a number and the least-squares fix
+# goes without it (every slip the twin's turns and stops left was one: on the square at 1 m/s,
+# 5 of 81, usloc drive's ambiguous_ranges); or
 # moved back by its track (Track.moved: the prediction followed a slip), fused ungated, which
 # brings the filter back to it
 PICK_CLEAR = const(0)
@@ -50,6 +52,7 @@ PICK_AMBIGUOUS = const(1)
 PICK_MOVED = const(2)
 AMBIGUOUS = 6
 AMBIGUOUS_VAR_MM2 = 18.0
+WITHHELD = b"ambiguous"  # the reason of an ambiguous pick's range: heard, fused, not reported
 # A frame of noise alone passes dsp's min_snr_db (12 dB) about 1 % of the time (the largest of
 # ~2700 windows' magnitudes): with 3 beacons a silent beacon would then give a valid fix metres
 # off. So a beacon whose last capture gave no range is taken back only with two arrivals in a
@@ -509,7 +512,12 @@ class Tag:
         self.heard[j] = HEARD
         self.values[k] = d
         self.t_rng[k] = (t + self._flight_us(r.index)) & MASK_US
-        self.reasons[k] = None
+        self.reasons[k] = WITHHELD if pq >= 0 and self.pick[k] == PICK_AMBIGUOUS else None
+
+    def _heard(self, k):
+        """Range k was measured: reported, or withheld as an ambiguous pick (its beacon answered,
+        the filter fuses it)."""
+        return self.reasons[k] is None or self.reasons[k] is WITHHELD
 
     def fix(self, pipelined=False):
         """One fix. pipelined (and not a scan): while its last capture runs, the next fix's
@@ -588,7 +596,7 @@ class Tag:
 
     def _fuse_range(self, k):
         f = self.flt
-        if self.reasons[k] is None and f.running:
+        if f.running and self._heard(k):
             b = self.pos[self.ids[k]]
             j = self.slot[self.ids[k]]
             var = RANGE_VAR_MM2 if self.sure[k] else UNSETTLED_VAR_MM2
@@ -633,24 +641,44 @@ class Tag:
         else:
             for k in range(n):
                 b = self.ids[k]
-                self.misses[b] = 0 if self.reasons[k] is None else self.misses.get(b, 0) + 1
+                self.misses[b] = 0 if self._heard(k) else self.misses.get(b, 0) + 1
                 if self.misses[b] >= DROP_AFTER_MISSES and b not in self.dropped:
                     self.dropped.append(b)
                     self.notice(b"WARN", "beacon %d: no answer %d times, left out until the next "
                                 "scan" % (b, DROP_AFTER_MISSES))
         if fix.ok:
-            last = self.last_xyz  # made once: choose reads it, never keeps it
-            last[0] = fix.x
-            last[1] = fix.y
-            last[2] = fix.z
-            self.last = last
+            self._remember(fix.x, fix.y, fix.z)
             self.invalid = 0
-        else:
-            self.invalid_total += 1
-            self.invalid += 1
-            if self.invalid >= SCAN_AFTER_INVALID and self.last is not None:
-                self.last = None
-                self.notice(b"WARN", "track lost after %d invalid fixes: scanning" % self.invalid)
+            return
+        self.invalid_total += 1
+        if self._withheld_only(fix, n):
+            # the filter's position for the next choice (it runs: a range is withheld only on
+            # its prediction), so that the triples chosen are those a valid fix would have made
+            x = self.flt.x
+            self._remember(x[0], x[1], x[2])
+            return
+        self.invalid += 1
+        if self.invalid >= SCAN_AFTER_INVALID and self.last is not None:
+            self.last = None
+            self.notice(b"WARN", "track lost after %d invalid fixes: scanning" % self.invalid)
+
+    def _remember(self, x, y, z):
+        """The position the next fix's beacons are chosen around (choose)."""
+        last = self.last_xyz  # made once: choose reads it, never keeps it
+        last[0] = x
+        last[1] = y
+        last[2] = z
+        self.last = last
+
+    def _withheld_only(self, fix, n):
+        """An invalid fix whose beacons all answered, too few ranges left by those withheld: no
+        sign of a lost track (at a corner two fixes in a row may each have one)."""
+        if fix.reason != "count":
+            return False
+        for k in range(n):
+            if not self._heard(k):
+                return False
+        return True
 
     def _scanned(self, fix, n):
         """After a scan's fix. Its own method: the comprehensions' closures would make _track
@@ -661,9 +689,9 @@ class Tag:
         if fix.ok:
             p = (fix.x, fix.y, fix.z)
             a = self.site.beam_half_angle_deg
-            silent = [self.ids[k] for k in range(n) if self.reasons[k] is not None
+            silent = [self.ids[k] for k in range(n) if not self._heard(k)
                       and coverage.covers(self.pos[self.ids[k]], p, a)]
-            answered = sum(1 for k in range(n) if self.reasons[k] is None)
+            answered = sum(1 for k in range(n) if self._heard(k))
             left = " ".join(str(i) for i in silent) or "none"
             self.notice(b"WARN" if silent else b"INFO",
                         "scan: %d of %d answered; left out: %s" % (answered, n, left))

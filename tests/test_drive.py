@@ -198,7 +198,7 @@ def test_fixes_after_the_paths_end_are_left_out_of_the_figures():
         for k, b in enumerate(site.beacons):
             xyz = (x, 500.0, 2720.0)
             served.append((t_us + 13744.0 * k, b"", b.id, xyz, b""))
-            ranges.append({"distance_mm": world.true_distance_mm(b.id, xyz)})
+            ranges.append({"distance_mm": world.true_distance_mm(b.id, xyz), "reason": "ok"})
         fix.append({"seq": seq, "beacons": ranges, "valid": True, "settled": True, "x_mm": x,
                     "y_mm": 500.0, "z_mm": 2720.0, "t_ms": t_us / 1e3})
         kf[seq] = {"state": 1, "running": True, "gated": 0, "x_mm": x, "y_mm": 500.0,
@@ -208,6 +208,14 @@ def test_fixes_after_the_paths_end_are_left_out_of_the_figures():
     # the filter's at its epochs: exact; the least-squares fixes stand at their first trigger,
     # 13.7 ms + ~8 ms of flight before their ranges' mean arrival (evaluate's instant): ~22 mm
     assert fig["xy_max_mm"] < 1e-6 and 20.0 < fig["lsq_xy_max_mm"] < 25.0, fig
+    assert (fig["ambiguous_ranges"], fig["lsq_invalid_fixes"]) == (0, 0), fig
+    # a range withheld as an ambiguous pick (the tag's `ambiguous`: no distance, the fix without
+    # it invalid) within the path and one after its end: only the first counts
+    for seq in (5, 30):
+        fix[seq]["beacons"][1] = {"distance_mm": None, "reason": "ambiguous"}
+        fix[seq]["valid"] = False
+    fig = drive.evaluate(world, path, fix, kf, served)
+    assert (fig["ambiguous_ranges"], fig["lsq_invalid_fixes"], fig["period_slips"]) == (1, 1, 0)
 
 
 def test_a_beacon_over_the_middle_leaves_the_paths_and_no_room_is_one_line_and_exit_2(
@@ -248,8 +256,8 @@ def test_the_readme_table_tool_spans_each_cell_over_the_seeds():
     b = dict.fromkeys(keys, 1.0) | {"xy_rms_mm": 2.41, "period_slips": 2, "z_rms_mm": 0.254}
     lines = tool.table([("square 1.0 m/s", "square", 1.0)], {("square", 1.0): {2: b, 1: a}})
     assert lines[0].count("|") == lines[1].count("|") == len(tool.COLUMNS) + 3
-    assert lines[2] == ("| square 1.0 m/s | 2.1-2.4 | 1.0 | 1.0 | 0.25 | 1-2 | 1 | 1 | 1.0 | 1.0 "
-                        "| 1.00 | 1.0 | 2.13 (1), 2.41 (2) |")
+    assert lines[2] == ("| square 1.0 m/s | 2.1-2.4 | 1.0 | 1.0 | 0.25 | 1-2 | 1 | 1 | 1 | 1.0 "
+                        "| 1.0 | 1.00 | 1 | 1.0 | 2.13 (1), 2.41 (2) |")
     assert tool.seeds_arg("6-10") == [6, 7, 8, 9, 10] and tool.seeds_arg("1,3") == [1, 3]
     assert tool.rows_arg("square:1.0,ellipse:0") == [("square 1.0 m/s", "square", 1.0),
                                                      ("standing", "ellipse", 0.0)]

@@ -22,9 +22,11 @@ ROWS = (("standing", "ellipse", 0.0), ("ellipse 0.5 m/s", "ellipse", 0.5),
 # (header, `usloc drive --json` key, format): the README's columns
 COLUMNS = (("filter xy rms", "xy_rms_mm", "%.1f"), ("p95", "xy_p95_mm", "%.1f"),
            ("max", "xy_max_mm", "%.1f"), ("z rms", "z_rms_mm", "%.2f"),
-           ("slips", "period_slips", "%d"), ("gated", "gated_ranges", "%d"),
+           ("slips", "period_slips", "%d"), ("withheld", "ambiguous_ranges", "%d"),
+           ("gated", "gated_ranges", "%d"),
            ("restarts", "kf_restarts", "%d"), ("lsq xy rms", "lsq_xy_rms_mm", "%.1f"),
            ("lsq p95", "lsq_xy_p95_mm", "%.1f"), ("lsq z rms", "lsq_z_rms_mm", "%.2f"),
+           ("lsq invalid", "lsq_invalid_fixes", "%d"),
            ("KF on lsq xy rms", "pkf_xy_rms_mm", "%.1f"))
 
 

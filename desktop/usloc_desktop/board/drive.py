@@ -306,12 +306,14 @@ def evaluate(world, path, fix, kf, served):
     mean of their ranges' arrivals (lsq_), the bolt-on Kalman filter on them (pkf_); errors are
     taken from the first settled fix on (settling_fixes: the fixes before it), and so are the
     period slips (settling_period_slips: those in the fixes before it, which the tag marked
-    settled 0: "may be one period off", docs/protocol.md). Fixes whose ranges arrived after the
-    path's end are left out: the robot held there stopped at once, as none can (the tag's fix
-    count is the path's duration over a fix period, and a site whose first scan ranges many
-    beacons runs a few fixes past it)."""
+    settled 0: "may be one period off", docs/protocol.md), the ranges the tag withheld as
+    ambiguous picks (ambiguous_ranges) and its invalid least-squares fixes. Fixes whose ranges
+    arrived after the path's end are left out: the robot held there stopped at once, as none
+    can (the tag's fix count is the path's duration over a fix period, and a site whose first
+    scan ranges many beacons runs a few fixes past it)."""
     i = 0
     slips = []  # per fix record: its ranges a period off the truth
+    withheld = []  # and its ranges withheld as ambiguous picks (device/tag.py WITHHELD)
     rows = []
     for r in fix:
         n = len(r["beacons"])
@@ -327,6 +329,7 @@ def evaluate(world, path, fix, kf, served):
                          > HALF_PERIOD_MM
                          for b, (_t, _p, emitter, xyz, _f) in zip(r["beacons"], frames)
                          if b["distance_mm"] is not None and emitter is not None))
+        withheld.append(sum(b["reason"] == "ambiguous" for b in r["beacons"]))
         rows.append((r, kf.get(r["seq"]), t_mid))
     lsq_settle = next((k for k, (r, _, _) in enumerate(rows) if r["valid"] and r["settled"]),
                       len(rows))
@@ -353,6 +356,8 @@ def evaluate(world, path, fix, kf, served):
     out = {"fixes": len(fix), "fix_hz": round((len(fix) - 1) / span, 2) if span else None,
            "period_slips": int(sum(slips[start:])), "lsq_period_slips": int(sum(slips[start:])),
            "settling_period_slips": int(sum(slips[:start])),
+           "ambiguous_ranges": int(sum(withheld[start:])),
+           "lsq_invalid_fixes": int(sum(not r["valid"] for r, _, _ in rows[start:])),
            "gated_ranges": int(sum(q["gated"] for _, q, _ in rows if q)), "lsq_gated_ranges": 0,
            "settling_fixes": kf_settle, "lsq_settling_fixes": lsq_settle,
            "kf_restarts": int(sum(1 for _, q, _ in rows if q and q["state"] == 2))}
