@@ -128,7 +128,8 @@ class Translator:
 
     def range(self, b, ns):
         """One beacon's range of a fix along its beam (its frame's x), m; REP-117: +inf when
-        no arrival stood out (low_snr), nan when the frame could not be measured."""
+        no arrival stood out (low_snr), nan when the frame could not be measured or its range
+        was withheld (ambiguous: its period unsure)."""
         site = self.site
         c = site.capture
         if b["distance_mm"] is not None:
