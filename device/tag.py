@@ -512,6 +512,8 @@ class Tag:
         self.heard[j] = HEARD
         self.values[k] = d
         self.t_rng[k] = (t + self._flight_us(r.index)) & MASK_US
+        # withheld only when the filter picked: at a cold start the tracks' own picks are all the
+        # first fixes have (withheld too, a 2 m/s start never settled in the twin)
         self.reasons[k] = WITHHELD if pq >= 0 and self.pick[k] == PICK_AMBIGUOUS else None
 
     def _heard(self, k):

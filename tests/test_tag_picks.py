@@ -129,4 +129,3 @@ def test_withheld_ranges_in_fixes_in_a_row_start_no_scan(tag):
     # and it is valid again
     k = max(jumps) + 1
     assert fix[k]["valid"] and [f["valid"] for f in fix[k:]] == [True] * len(fix[k:])
-
